@@ -1,0 +1,17 @@
+"""Gymnasium task environments built on the world, registered on ``import dqn_btom``."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from dqn_btom.envs.acc import ACCConfig, ACCEnv, ACCReward
+
+ACC_ID = "dqn_btom/ACC-v0"
+
+__all__ = ["ACC_ID", "ACCConfig", "ACCEnv", "ACCReward", "register_envs"]
+
+
+def register_envs() -> None:
+    """Register every task env with Gymnasium (idempotent)."""
+    if ACC_ID not in gym.registry:
+        gym.register(id=ACC_ID, entry_point="dqn_btom.envs.acc:ACCEnv")

@@ -1,0 +1,218 @@
+"""``dqn_btom/ACC-v0``: follow the lead from the dashcam image, choosing discrete accelerations (eq. 3)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from dqn_btom import presets
+from dqn_btom.world import World, WorldConfig, Zone
+
+
+@dataclass(frozen=True)
+class ACCReward:
+    """Weights of eq. (3)'s named terms, plus our gap-tracking term and an overall scale.
+
+    r = scale * (collision * r_coll + green * r_green + yellow * r_yellow + red * r_red + speed * v^2
+    + alive - gap_tracking * |tau - tau_set|), r_coll = -1 on collision, r_green = r_yellow = +1 and
+    r_red = -1 while the lead is in that zone. ``gap_tracking = 0`` gives eq. (3) as printed.
+    """
+
+    collision: float = 200.0
+    green: float = 10.0
+    yellow: float = 1.0
+    red: float = 10.0
+    speed: float = 0.2
+    alive: float = 0.1
+    gap_tracking: float = 0.0
+    gap_error_cap: float = 10.0
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if getattr(self, f.name) < 0:
+                raise ValueError(
+                    f"reward.{f.name} must be >= 0 (signs are in the terms), got {getattr(self, f.name)}"
+                )
+
+    def terms(self, zone: Zone, collided: bool, speed: float, gap: float, set_gap: float) -> dict[str, float]:
+        """Each weighted, scaled term of the reward; their sum is the reward."""
+        gap_error = min(abs(gap - set_gap), self.gap_error_cap)
+        raw = {
+            "collision": -self.collision if collided else 0.0,
+            "green": self.green if zone is Zone.GREEN else 0.0,
+            "yellow": self.yellow if zone is Zone.YELLOW else 0.0,
+            "red": -self.red if zone is Zone.RED else 0.0,
+            "speed": self.speed * speed * speed,
+            "alive": self.alive,
+            "gap_tracking": -self.gap_tracking * gap_error,
+        }
+        return {name: self.scale * value for name, value in raw.items()}
+
+
+@dataclass(frozen=True)
+class ACCConfig:
+    """The ACC task. Times in s; ``set_gap`` fixes the set time gap, else it is drawn per episode."""
+
+    world: WorldConfig = field(default_factory=WorldConfig)
+    reward: ACCReward = field(default_factory=ACCReward)
+    accelerations: tuple[float, ...] = (-3.5, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0)
+    decision_period: float = 1.0
+    max_steps: int = 30
+    time_limit: float = 30.0
+    set_gap: float | None = None
+    set_gap_range: tuple[float, float] = (1.2, 7.0)
+    frame_stack: int = 1
+
+    def __post_init__(self) -> None:
+        dyn = self.world.dynamics
+        if len(self.accelerations) < 2:
+            raise ValueError("acc.accelerations needs at least two actions")
+        bad = [a for a in self.accelerations if not dyn.accel_min <= a <= dyn.accel_max]
+        if bad:
+            raise ValueError(
+                f"acc.accelerations {bad} lie outside the limits [{dyn.accel_min}, {dyn.accel_max}]"
+            )
+        steps = self.decision_period / dyn.dt
+        if self.decision_period <= 0 or abs(steps - round(steps)) > 1e-6:
+            raise ValueError(
+                f"acc.decision_period must be a positive multiple of dt={dyn.dt}, got {self.decision_period}"
+            )
+        if self.max_steps < 1 or self.time_limit <= 0:
+            raise ValueError("acc.max_steps and acc.time_limit must be positive")
+        low, high = self.set_gap_range
+        if not 0 < low <= high:
+            raise ValueError(f"acc.set_gap_range must satisfy 0 < low <= high, got {self.set_gap_range}")
+        if self.set_gap is not None and self.set_gap <= 0:
+            raise ValueError(f"acc.set_gap must be positive, got {self.set_gap}")
+        if self.frame_stack < 1:
+            raise ValueError(f"acc.frame_stack must be >= 1, got {self.frame_stack}")
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> ACCConfig:
+        data = dict(mapping)
+        if isinstance(data.get("world"), Mapping):
+            data["world"] = WorldConfig.from_mapping(data["world"])
+        if isinstance(data.get("reward"), Mapping):
+            data["reward"] = presets.build(ACCReward, data["reward"], "acc.reward")
+        return presets.build(cls, data, "acc")
+
+    @property
+    def gap_bounds(self) -> tuple[float, float]:
+        """The range the set-gap observation can take."""
+        if self.set_gap is not None:
+            return min(self.set_gap, self.set_gap_range[0]), max(self.set_gap, self.set_gap_range[1])
+        return self.set_gap_range
+
+
+class ACCEnv(gym.Env):
+    """The ego follows the lead; each step holds one acceleration for ``decision_period`` seconds.
+
+    Observation: ``image`` (HxWx3k uint8, the last k frames stacked on channels, newest last),
+    ``speed`` (m/s) and ``set_gap`` (s). Terminated on collision; truncated at ``max_steps`` or
+    ``time_limit``. ``reset(options={"set_gap": g})`` fixes the set gap for one episode.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, config: ACCConfig | Mapping[str, Any] | None = None, render_mode: str | None = None):
+        if config is None:
+            config = ACCConfig()
+        elif isinstance(config, Mapping):
+            config = ACCConfig.from_mapping(config)
+        elif not isinstance(config, ACCConfig):
+            raise TypeError(f"config must be an ACCConfig or a mapping, got {type(config).__name__}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.config = config
+        self.render_mode = render_mode
+        self.world = World(config.world)
+        self._physics_steps = round(config.decision_period / config.world.dynamics.dt)
+        cam = config.world.camera
+        gap_low, gap_high = config.gap_bounds
+        self.observation_space = spaces.Dict(
+            {
+                "image": spaces.Box(0, 255, (cam.height, cam.width, 3 * config.frame_stack), np.uint8),
+                "speed": spaces.Box(0.0, config.world.dynamics.max_speed, (1,), np.float32),
+                "set_gap": spaces.Box(gap_low, gap_high, (1,), np.float32),
+            }
+        )
+        self.action_space = spaces.Discrete(len(config.accelerations))
+        self._accelerations = tuple(float(a) for a in config.accelerations)
+        self._frames = np.zeros(self.observation_space["image"].shape, np.uint8)
+        self._scratch = np.zeros((cam.height, cam.width, 3), np.uint8)
+        self.set_gap = config.set_gap if config.set_gap is not None else config.set_gap_range[0]
+        self._steps = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        if "set_gap" in options:
+            low, high = self.config.gap_bounds
+            if not low <= float(options["set_gap"]) <= high:
+                raise ValueError(f"set_gap must lie in [{low}, {high}], got {options['set_gap']!r}")
+            self.set_gap = float(options["set_gap"])
+        elif self.config.set_gap is not None:
+            self.set_gap = self.config.set_gap
+        else:
+            self.set_gap = float(self.np_random.uniform(*self.config.set_gap_range))
+        self.world.reset(ego_speed=options.get("ego_speed"), initial_distance=options.get("initial_distance"))
+        self._steps = 0
+        for _ in range(self.config.frame_stack):
+            self._push_frame()
+        return self._observation(), self._info(None)
+
+    def step(self, action: int):
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be an integer in [0, {self.action_space.n}), got {action!r}")
+        world = self.world
+        world.hold(self._accelerations[int(action)], self._physics_steps)
+        self._steps += 1
+        self._push_frame()
+        terms = self.config.reward.terms(
+            world.zone, world.collided, world.ego_speed, world.time_gap, self.set_gap
+        )
+        terminated = world.collided
+        truncated = not terminated and (
+            self._steps >= self.config.max_steps or world.time >= self.config.time_limit - 1e-9
+        )
+        return self._observation(), float(sum(terms.values())), terminated, truncated, self._info(terms)
+
+    def _push_frame(self) -> None:
+        """Render the newest frame into the stack (in place when there is no stack to shift)."""
+        if self.config.frame_stack == 1:
+            self.world.render(self.np_random, out=self._frames)
+            return
+        self._frames[..., :-3] = self._frames[..., 3:]
+        self._frames[..., -3:] = self.world.render(self.np_random, out=self._scratch)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode == "rgb_array":
+            return self._frames[..., -3:].copy()
+        return None
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        return {
+            "image": self._frames.copy(),
+            "speed": np.array([self.world.ego_speed], np.float32),
+            "set_gap": np.array([self.set_gap], np.float32),
+        }
+
+    def _info(self, terms: dict[str, float] | None) -> dict[str, Any]:
+        world = self.world
+        return {
+            "gap": world.time_gap,
+            "zone": world.zone.label,
+            "collision": world.collided,
+            "distance": world.distance,
+            "lead_speed": world.lead_speed,
+            "ego_speed": world.ego_speed,
+            "set_gap": self.set_gap,
+            "time": world.time,
+            "reward_terms": terms or {},
+        }

@@ -1,0 +1,89 @@
+"""Named presets stored as YAML under ``dqn_btom/conf/<group>/`` and strict construction of dataclasses.
+
+Every preset group (``weather``, ``lead``, ...) is a folder of YAML files; a user adds one by dropping a
+file there, or passes a path or a mapping instead of a name. Unknown names and unknown keys fail with
+one line that lists what is valid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+CONF_DIR = Path(__file__).resolve().parent / "conf"
+
+T = TypeVar("T")
+
+
+def available(group: str) -> list[str]:
+    """Names of the presets in one group, sorted."""
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+
+
+def load_mapping(group: str, name_or_path: str) -> dict[str, Any]:
+    """The raw mapping of a preset given by name (``clear_noon``) or by a path to a YAML file."""
+    path = Path(name_or_path)
+    if path.suffix not in (".yaml", ".yml"):
+        path = CONF_DIR / group / f"{name_or_path}.yaml"
+    if not path.is_file():
+        valid = ", ".join(available(group))
+        raise ValueError(f"unknown {group} {name_or_path!r}; valid: {valid} (or a path to a .yaml file)")
+    with path.open() as handle:
+        data = yaml.safe_load(handle) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{group} preset {path} must be a mapping, got {type(data).__name__}")
+    data.pop("defaults", None)  # Hydra's composition list, not a field
+    return data
+
+
+def build(cls: type[T], mapping: Mapping[str, Any], what: str) -> T:
+    """Construct dataclass ``cls`` from ``mapping``, rejecting unknown keys and wrong scalar types."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(mapping) - set(fields))
+    if unknown:
+        raise ValueError(f"{what}: unknown key(s) {', '.join(unknown)}; valid: {', '.join(sorted(fields))}")
+    hints = typing.get_type_hints(cls)
+    kwargs = {key: _coerce(value, hints[key], f"{what}.{key}") for key, value in mapping.items()}
+    return cls(**kwargs)
+
+
+def _coerce(value: Any, hint: Any, where: str) -> Any:
+    """Check ``value`` against a simple type hint; lists become tuples for frozen dataclasses."""
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        options = typing.get_args(hint)
+        if value is None and type(None) in options:
+            return None
+        return _coerce(value, next(o for o in options if o is not type(None)), where)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise TypeError(f"{where}: expected a list, got {type(value).__name__} {value!r}")
+        args = typing.get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], where) for v in value)
+        if len(args) != len(value):
+            raise TypeError(f"{where}: expected {len(args)} values, got {len(value)}: {value!r}")
+        return tuple(_coerce(v, a, where) for v, a in zip(value, args, strict=True))
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise TypeError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise TypeError(f"{where}: expected an integer, got {type(value).__name__} {value!r}")
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise TypeError(f"{where}: expected true or false, got {type(value).__name__} {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise TypeError(f"{where}: expected a string, got {type(value).__name__} {value!r}")
+        return value
+    return value

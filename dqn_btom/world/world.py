@@ -1,0 +1,129 @@
+"""One world for every task: the ego and the lead on a straight road, seen through the dashcam.
+
+The ACC and the ACCA environments both drive this class; it holds no reward and no policy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dqn_btom import presets
+from dqn_btom.world.camera import Camera, CameraConfig
+from dqn_btom.world.dynamics import DynamicsConfig, integrate, time_gap
+from dqn_btom.world.lead import LeadProfile, load_lead_profile
+from dqn_btom.world.weather import Weather, load_weather
+from dqn_btom.world.zones import Zone, ZoneBounds
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Everything that defines the world: which lead, which weather, and its physics and optics."""
+
+    lead: str = "constant"
+    weather: str = "clear_noon"
+    dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    zones: ZoneBounds = field(default_factory=ZoneBounds)
+    brake_light_threshold: float = 0.5  # m/s^2 of lead deceleration that lights its brake lights
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> WorldConfig:
+        """Build from plain (YAML-like) data, validating every key and type."""
+        data = dict(mapping)
+        nested = {"dynamics": DynamicsConfig, "camera": CameraConfig, "zones": ZoneBounds}
+        for key, sub in nested.items():
+            if key in data and isinstance(data[key], Mapping):
+                data[key] = presets.build(sub, data[key], f"world.{key}")
+        return presets.build(cls, data, "world")
+
+
+class World:
+    """Longitudinal ego and lead vehicles, advanced in physics steps of ``dynamics.dt`` seconds.
+
+    Positions are bumper positions along the road: ``distance`` is lead's rear bumper minus ego's front
+    bumper, and a collision is that distance reaching zero.
+    """
+
+    def __init__(
+        self,
+        config: WorldConfig | None = None,
+        *,
+        lead: str | Mapping[str, Any] | LeadProfile | None = None,
+        weather: str | Mapping[str, Any] | Weather | None = None,
+    ) -> None:
+        self.config = config or WorldConfig()
+        self.lead: LeadProfile = load_lead_profile(lead if lead is not None else self.config.lead)
+        self.weather: Weather = load_weather(weather if weather is not None else self.config.weather)
+        self.dynamics = self.config.dynamics
+        self.zones = self.config.zones
+        self.camera = Camera(self.config.camera, self.weather)
+        self.reset()
+
+    def reset(self, ego_speed: float | None = None, initial_distance: float | None = None) -> None:
+        """Start a new drive: the lead ``initial_distance`` ahead (its profile's by default)."""
+        distance = self.lead.initial_distance if initial_distance is None else initial_distance
+        speed = self.lead.initial_speed if ego_speed is None else ego_speed
+        if distance <= 0:
+            raise ValueError(f"initial distance must be positive, got {distance}")
+        if not 0.0 <= speed <= self.dynamics.max_speed:
+            raise ValueError(f"ego speed must lie in [0, {self.dynamics.max_speed}], got {speed}")
+        self.time = 0.0
+        self.ego_position = 0.0
+        self.ego_speed = float(speed)
+        self.ego_accel = 0.0
+        self.lead_position = float(distance)
+        self.lead_speed = self.lead.initial_speed
+        self.lead_accel = 0.0
+        self.collided = False
+
+    def step(self, ego_accel: float) -> None:
+        """Advance one physics step with the ego's commanded acceleration (clipped to its limits)."""
+        dyn = self.dynamics
+        accel = min(max(ego_accel, dyn.accel_min), dyn.accel_max)
+        lead_accel = self.lead.acceleration(self.time, self.lead_speed, dyn.dt)
+        self.ego_position, self.ego_speed = integrate(
+            self.ego_position, self.ego_speed, accel, dyn.dt, dyn.max_speed
+        )
+        self.lead_position, self.lead_speed = integrate(
+            self.lead_position, self.lead_speed, lead_accel, dyn.dt, dyn.max_speed
+        )
+        self.ego_accel, self.lead_accel = accel, lead_accel
+        self.time += dyn.dt
+        if self.lead_position - self.ego_position <= 0.0:
+            self.collided = True
+            self.ego_position = self.lead_position  # bumpers touch; no interpenetration
+            self.ego_speed = min(self.ego_speed, self.lead_speed)
+
+    def hold(self, ego_accel: float, steps: int) -> int:
+        """Hold one acceleration for up to ``steps`` physics steps; stops early on a collision."""
+        for done in range(1, steps + 1):
+            self.step(ego_accel)
+            if self.collided:
+                return done
+        return steps
+
+    @property
+    def distance(self) -> float:
+        """Bumper-to-bumper distance to the lead (m)."""
+        return self.lead_position - self.ego_position
+
+    @property
+    def time_gap(self) -> float:
+        """Time gap to the lead (s), with the ego's speed floored (``dynamics.speed_floor``)."""
+        return time_gap(self.distance, self.ego_speed, self.dynamics.speed_floor)
+
+    @property
+    def zone(self) -> Zone:
+        return self.zones.classify(self.time_gap)
+
+    @property
+    def lead_braking(self) -> bool:
+        return self.lead_accel < -self.config.brake_light_threshold
+
+    def render(self, rng: np.random.Generator | None = None, out: np.ndarray | None = None) -> np.ndarray:
+        """The dashcam frame (RGB uint8, HxWx3) of the current state."""
+        return self.camera.render(self.distance, self.ego_position, self.lead_braking, rng, out)

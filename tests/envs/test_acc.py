@@ -1,0 +1,125 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import dqn_btom  # noqa: F401  (registers the envs)
+from dqn_btom.envs import ACC_ID, ACCConfig, ACCEnv
+
+
+@pytest.mark.parametrize(
+    "config", [{}, {"frame_stack": 3}, {"world": {"weather": "wet_sunset"}, "set_gap": 5.0}]
+)
+def test_registered_env_passes_gymnasiums_checker(config):
+    env = gym.make(ACC_ID, config=config)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_same_seed_gives_the_same_frames_and_rewards():
+    def rollout(seed: int) -> tuple[list[bytes], list[float]]:
+        env = ACCEnv({"world": {"weather": "wet_sunset"}})
+        obs, _ = env.reset(seed=seed)
+        frames, rewards = [obs["image"].tobytes()], []
+        for action in [0, 3, 7, 5, 5, 2]:
+            obs, reward, *_ = env.step(action)
+            frames.append(obs["image"].tobytes())
+            rewards.append(reward)
+        return frames, rewards
+
+    assert rollout(3) == rollout(3)
+    assert rollout(3)[0] != rollout(4)[0]
+
+
+def test_observation_holds_image_speed_and_set_gap():
+    env = ACCEnv({"frame_stack": 2, "set_gap": 5.0})
+    obs, info = env.reset(seed=0)
+    assert obs["image"].shape == (72, 128, 6) and obs["image"].dtype == np.uint8
+    assert obs["speed"][0] == pytest.approx(8.0)
+    assert obs["set_gap"][0] == pytest.approx(5.0)
+    assert set(info) >= {"gap", "zone", "collision", "distance", "lead_speed"}
+    assert info["distance"] == pytest.approx(15.0) and info["zone"] == "yellow"
+    obs2, *_ = env.step(4)
+    np.testing.assert_array_equal(obs2["image"][..., :3], obs["image"][..., 3:])  # the stack shifts
+
+
+def test_set_gap_is_drawn_per_episode_from_the_range_or_fixed():
+    env = ACCEnv({"set_gap_range": [2.0, 3.0]})
+    gaps = {env.reset(seed=s)[0]["set_gap"][0] for s in range(10)}
+    assert len(gaps) > 5 and all(2.0 <= g <= 3.0 for g in gaps)
+    fixed = ACCEnv({"set_gap": 5.0})
+    assert {fixed.reset(seed=s)[0]["set_gap"][0] for s in range(5)} == {5.0}
+    assert env.reset(seed=0, options={"set_gap": 2.5})[0]["set_gap"][0] == 2.5
+
+
+def test_reward_is_the_sum_of_named_eq3_terms_with_configured_weights():
+    env = ACCEnv({"set_gap": 2.0, "reward": {"green": 7.0, "gap_tracking": 1.5, "scale": 0.5}})
+    env.reset(seed=0, options={"initial_distance": 30.0})
+    _, reward, _, _, info = env.step(4)  # hold speed: 30 m at 8 m/s is 3.75 s, green
+    terms = info["reward_terms"]
+    assert info["zone"] == "green"
+    assert terms["green"] == pytest.approx(0.5 * 7.0)
+    assert terms["speed"] == pytest.approx(0.5 * 0.2 * 8.0**2)
+    assert terms["gap_tracking"] == pytest.approx(-0.5 * 1.5 * abs(info["gap"] - 2.0))
+    assert terms["collision"] == terms["red"] == terms["yellow"] == 0.0
+    assert reward == pytest.approx(sum(terms.values()))
+
+
+def test_collision_terminates_with_the_collision_penalty():
+    env = ACCEnv({"world": {"lead": "follow_leading_vehicle"}})
+    env.reset(seed=0, options={"initial_distance": 5.0, "ego_speed": 15.0})
+    for _ in range(10):
+        _, reward, terminated, truncated, info = env.step(7)  # full throttle
+        if terminated:
+            break
+    assert terminated and not truncated and info["collision"]
+    assert info["reward_terms"]["collision"] == -200.0
+    assert info["reward_terms"]["red"] == -10.0
+
+
+@pytest.mark.parametrize(
+    ("config", "steps"),
+    [
+        ({"max_steps": 15, "time_limit": 100.0}, 15),
+        ({"max_steps": 100, "time_limit": 6.0, "decision_period": 2.0}, 3),
+    ],
+)
+def test_truncated_at_the_step_or_time_limit(config, steps):
+    env = ACCEnv({**config, "set_gap": 1.9})
+    env.reset(seed=0)
+    taken, terminated, truncated = 0, False, False
+    while not (terminated or truncated) and taken < 200:
+        _, _, terminated, truncated, _ = env.step(4)
+        taken += 1
+    assert truncated and not terminated and taken == steps
+
+
+@pytest.mark.parametrize(
+    ("config", "error"),
+    [
+        ({"accelerations": [-9.0, 0.0]}, "outside the limits"),
+        ({"decision_period": 0.07}, "multiple of dt"),
+        ({"set_gap_range": [3.0, 1.0]}, "set_gap_range"),
+        ({"set_gap": -1.0}, "set_gap must be positive"),
+        ({"frame_stack": 0}, "frame_stack"),
+        ({"world": {"lead": "warp"}}, "unknown lead 'warp'; valid"),
+        ({"world": {"zones": {"red": 3.0}}}, "zone bounds must increase"),
+        ({"reward": {"green": -1.0}}, "must be >= 0"),
+        ({"speeed": 3}, "unknown key"),
+    ],
+)
+def test_bad_config_fails_at_construction(config, error):
+    with pytest.raises((ValueError, TypeError), match=error):
+        ACCEnv(config)
+
+
+def test_bad_action_and_bad_options_fail_clearly():
+    env = ACCEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be an integer in"):
+        env.step(99)
+    with pytest.raises(ValueError, match="set_gap must lie in"):
+        env.reset(options={"set_gap": -2.0})
+
+
+def test_config_dataclass_and_mapping_agree():
+    assert ACCEnv(ACCConfig(max_steps=15)).config == ACCEnv({"max_steps": 15}).config

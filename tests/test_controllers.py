@@ -1,0 +1,55 @@
+import numpy as np
+import pytest
+
+from dqn_btom import presets
+from dqn_btom.controllers import ClassicalACCPolicy, ConstantTimeGapController
+from dqn_btom.envs import ACCEnv
+
+
+def run_episode(env: ACCEnv, policy: ClassicalACCPolicy, seed: int) -> tuple[bool, list[float]]:
+    obs, info = env.reset(seed=seed)
+    errors = []
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+        if info["time"] >= 40.0:  # steady following: the last 20 s of a 60 s drive
+            errors.append(info["gap"] - info["set_gap"])
+        if terminated or truncated:
+            return info["collision"], errors
+
+
+@pytest.mark.parametrize("lead", presets.available("lead"))
+def test_classical_acc_never_collides_over_100_episodes(lead):
+    env = ACCEnv({"world": {"lead": lead}, "max_steps": 60, "time_limit": 60.0})
+    policy = ClassicalACCPolicy(env.config.accelerations)
+    collisions = sum(run_episode(env, policy, seed)[0] for seed in range(100))
+    assert collisions == 0
+
+
+def test_classical_acc_tracks_the_set_gap_in_steady_following():
+    env = ACCEnv({"world": {"lead": "constant"}, "max_steps": 60, "time_limit": 60.0})
+    policy = ClassicalACCPolicy(env.config.accelerations)
+    errors = [e for seed in range(100) for e in run_episode(env, policy, seed)[1]]
+    rms = float(np.sqrt(np.mean(np.square(errors))))
+    print(f"classical ACC steady-state RMS gap error: {rms:.3f} s over 100 episodes")
+    assert rms <= 0.3
+
+
+def test_controller_brakes_when_too_close_and_closes_in_when_far():
+    controller = ConstantTimeGapController()
+    assert controller.acceleration(distance=5.0, ego_speed=10.0, lead_speed=10.0, set_gap=2.0) < 0
+    assert controller.acceleration(distance=60.0, ego_speed=10.0, lead_speed=10.0, set_gap=2.0) > 0
+    steady = controller.acceleration(distance=2.0 + 20.0, ego_speed=10.0, lead_speed=10.0, set_gap=2.0)
+    assert steady == pytest.approx(0.0)
+
+
+def test_safety_override_asks_for_the_braking_physics_needs():
+    controller = ConstantTimeGapController()
+    # closing at 10 m/s with 11 m to spare needs 10^2 / (2 * 10) = 5 m/s^2
+    assert controller.acceleration(distance=11.0, ego_speed=20.0, lead_speed=10.0, set_gap=0.5) <= -5.0
+
+
+def test_policy_picks_the_nearest_allowed_acceleration():
+    policy = ClassicalACCPolicy([-3.5, -1.0, 0.0, 1.0])
+    obs = {"speed": np.array([10.0]), "set_gap": np.array([2.0])}
+    assert policy.act(obs, {"distance": 22.0, "lead_speed": 10.0}) == 2
+    assert policy.act(obs, {"distance": 8.0, "lead_speed": 4.0}) == 0

@@ -1,0 +1,42 @@
+from dataclasses import dataclass
+
+import pytest
+
+from dqn_btom import presets
+
+
+@dataclass(frozen=True)
+class Sample:
+    rate: float
+    count: int = 1
+    flag: bool = False
+    pair: tuple[float, float] = (0.0, 1.0)
+    label: str | None = None
+
+
+def test_build_accepts_valid_data_and_turns_lists_into_tuples():
+    built = presets.build(Sample, {"rate": 1, "pair": [2, 3], "label": None}, "sample")
+    assert built == Sample(rate=1.0, pair=(2.0, 3.0))
+    assert isinstance(built.rate, float)
+
+
+@pytest.mark.parametrize(
+    ("data", "error"),
+    [
+        ({"rate": 1.0, "rat": 2}, "sample: unknown key\\(s\\) rat; valid: count, flag, label, pair, rate"),
+        ({"rate": "fast"}, "sample.rate: expected a number"),
+        ({"rate": 1.0, "count": 1.5}, "sample.count: expected an integer"),
+        ({"rate": 1.0, "flag": 1}, "sample.flag: expected true or false"),
+        ({"rate": 1.0, "pair": [1.0]}, "sample.pair: expected 2 values"),
+        ({"rate": True}, "sample.rate: expected a number"),
+    ],
+)
+def test_build_rejects_bad_data_with_one_line(data, error):
+    with pytest.raises((TypeError, ValueError), match=error) as info:
+        presets.build(Sample, data, "sample")
+    assert "\n" not in str(info.value)
+
+
+def test_unknown_preset_names_the_group_and_the_choices():
+    with pytest.raises(ValueError, match="unknown lead 'x'; valid: .*constant"):
+        presets.load_mapping("lead", "x")

@@ -1,0 +1,81 @@
+import numpy as np
+import pytest
+
+from dqn_btom.world import DynamicsConfig, World, WorldConfig, Zone
+
+
+def test_ego_acceleration_is_clipped_to_its_limits():
+    world = World(WorldConfig(lead="constant"))
+    world.step(10.0)
+    assert world.ego_accel == WorldConfig().dynamics.accel_max
+    world.step(-10.0)
+    assert world.ego_accel == WorldConfig().dynamics.accel_min
+
+
+def test_driving_into_the_lead_is_a_collision_and_hold_stops_there():
+    world = World(WorldConfig(lead="follow_leading_vehicle"))
+    world.reset(ego_speed=20.0, initial_distance=10.0)
+    steps = world.hold(2.0, 1000)
+    assert world.collided
+    assert steps < 1000
+    assert world.distance == 0.0
+
+
+def test_following_at_lead_speed_keeps_the_distance():
+    world = World(WorldConfig(lead="constant"))
+    world.reset()
+    world.hold(0.0, 200)
+    assert not world.collided
+    assert world.distance == pytest.approx(15.0)
+    assert world.time_gap == pytest.approx(15.0 / 8.0)
+    assert world.zone is Zone.YELLOW
+
+
+def test_time_gap_is_defined_at_standstill():
+    world = World(WorldConfig(lead="follow_leading_vehicle"))
+    world.reset(ego_speed=0.0, initial_distance=5.0)
+    assert world.time_gap == pytest.approx(5.0 / DynamicsConfig().speed_floor)
+
+
+def test_brake_lights_follow_the_lead_deceleration():
+    world = World(WorldConfig(lead="hard_braking"))
+    world.reset(ego_speed=12.0, initial_distance=40.0)
+    lit = []
+    for _ in range(round(14.0 / world.dynamics.dt)):
+        world.step(0.0)
+        lit.append((world.time, world.lead_braking))
+    assert not any(on for t, on in lit if t < 9.9)
+    assert any(on for t, on in lit if 10.0 <= t <= 12.0)
+
+
+def test_render_reflects_the_distance():
+    world = World(WorldConfig(lead="constant"))
+    world.reset(initial_distance=8.0)
+    near = world.render()
+    world.reset(initial_distance=40.0)
+    far = world.render()
+    empty = World(WorldConfig(lead="constant"))
+    empty.reset(initial_distance=5000.0)
+    background = empty.render().astype(int)
+    assert np.count_nonzero(np.abs(near - background).max(-1)) > 4 * np.count_nonzero(
+        np.abs(far - background).max(-1)
+    )
+
+
+def test_bad_reset_fails_with_a_clear_line():
+    world = World()
+    with pytest.raises(ValueError, match="initial distance must be positive"):
+        world.reset(initial_distance=-1.0)
+    with pytest.raises(ValueError, match="ego speed must lie in"):
+        world.reset(ego_speed=-3.0)
+
+
+def test_world_config_from_plain_data_validates_nested_sections():
+    config = WorldConfig.from_mapping(
+        {"weather": "fog", "camera": {"height": 36, "width": 64}, "zones": {"red": 0.8}}
+    )
+    assert (config.camera.height, config.zones.red, config.weather) == (36, 0.8, "fog")
+    with pytest.raises(ValueError, match="unknown key"):
+        WorldConfig.from_mapping({"camera": {"hieght": 36}})
+    with pytest.raises(ValueError, match="unknown weather"):
+        World(WorldConfig(weather="sandstorm"))
