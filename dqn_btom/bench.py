@@ -10,11 +10,14 @@ import argparse
 import json
 import os
 import platform
+import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import cv2
+import numpy as np
 
 Result = dict[str, Any]
 
@@ -39,8 +42,6 @@ def _rate(run_once: Callable[[], None], seconds: float, warmup: int = 50) -> flo
 
 def bench_world(seconds: float) -> Iterator[Result]:
     """One physics step plus one 72x128 render, per weather: what every env step is built from."""
-    import numpy as np
-
     from dqn_btom.world import World, WorldConfig
 
     for weather in ("clear_noon", "wet_sunset", "clear_night", "fog"):
@@ -86,9 +87,178 @@ def bench_acc_env(seconds: float) -> Iterator[Result]:
         yield {"name": "acc_env_step", "value": _rate(once, seconds), "unit": "steps/s", "config": config}
 
 
+def _acc_space():
+    from dqn_btom.envs import ACCEnv
+
+    return ACCEnv().observation_space
+
+
+_VARIANTS = (
+    ("xception_lite", "float32"),
+    ("xception_lite", "bfloat16"),
+    ("nature", "float32"),
+    ("nature", "bfloat16"),
+)
+
+
+def bench_dqn_update(seconds: float) -> Iterator[Result]:
+    """One DQN update (online + target forward, backward, Adam), batch 32, 72x128 RGB, 2 threads."""
+    import torch
+
+    from dqn_btom.dqn import DQNAgent, DQNConfig, NetworkConfig, ReplayBuffer, count_macs, count_parameters
+
+    torch.set_num_threads(2)
+    space = _acc_space()
+    for backbone, precision in _VARIANTS:
+        config = DQNConfig(batch_size=32, precision=precision, network=NetworkConfig(backbone=backbone))
+        agent = DQNAgent(space, _action_space(), config, total_timesteps=1)
+        buffer = ReplayBuffer(256, space, seed=0)
+        rng = np.random.default_rng(0)
+        buffer.start_episode(space.sample())
+        for _ in range(255):
+            buffer.add(int(rng.integers(8)), float(rng.random()), space.sample(), False)
+        batch = buffer.sample(32)
+        rate = _rate(lambda agent=agent, batch=batch: agent.update(batch), seconds, warmup=5)
+        example = agent._tensors(space.sample(), batched=False)
+        net_config = {
+            "backbone": backbone,
+            "precision": precision,
+            "batch": 32,
+            "size": "72x128x3",
+            "threads": 2,
+            "parameters": count_parameters(agent.online),
+            "macs_per_frame": count_macs(agent.online, example),
+        }
+        yield {"name": "dqn_update_time", "value": 1000.0 / rate, "unit": "ms", "config": net_config}
+
+
+def bench_replay_memory(seconds: float) -> Iterator[Result]:
+    """Allocated replay bytes per stored observation, against one frame plus its scalars."""
+    from dqn_btom.dqn import ReplayBuffer
+
+    space = _acc_space()
+    for stack in (1, 4):
+        stacked = type(space)(
+            {**space.spaces, "image": type(space["image"])(0, 255, (72, 128, 3 * stack), np.uint8)}
+        )
+        buffer = ReplayBuffer(10_000, stacked, frame_stack=stack)
+        frame_and_scalars = 72 * 128 * 3 + 2 * 4
+        config = {"frame_stack": stack, "capacity": 10_000, "frame_and_scalars_bytes": frame_and_scalars}
+        ratio = buffer.nbytes / 10_000 / frame_and_scalars
+        yield {
+            "name": "replay_bytes_per_slot",
+            "value": ratio,
+            "unit": "x(frame+scalars)",
+            "config": config,
+        }
+
+
+_WARMUP_STEPS = 150  # learning_starts of both learners: 5 ACC episodes of 30 steps
+
+
+def _training_rate(marks: list[tuple[float, int]]) -> float:
+    """Env steps/s between the first and the last episode end after learning started."""
+    learning = [(t, step) for t, step in marks if step > _WARMUP_STEPS]
+    (t0, s0), (t1, s1) = learning[0], learning[-1]
+    return (s1 - s0) / (t1 - t0)
+
+
+def bench_dqn_training(seconds: float) -> Iterator[Result]:
+    """Env steps/s while training on the ACC env with train_freq 1, against SB3's DQN if installed.
+
+    Same network (NatureCNN; features and scalars into one linear layer after a 256 hidden layer),
+    batch 32, buffer 10,000, one update per env step, 2 threads. Both are timed between episode ends
+    once learning has started, so start-up, warm-up and the final evaluation are left out alike.
+    """
+    import torch
+
+    from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, Trainer
+    from dqn_btom.envs import ACCEnv
+
+    steps = _WARMUP_STEPS + 30 * max(4, round(seconds))
+    common = {"steps_timed": steps - _WARMUP_STEPS - 30, "train_freq": 1, "batch": 32, "threads": 2}
+    for backbone, precision in _VARIANTS:
+        network = NetworkConfig(backbone=backbone)
+        dqn = DQNConfig(
+            batch_size=32,
+            buffer_size=10_000,
+            learning_starts=_WARMUP_STEPS,
+            precision=precision,
+            network=network,
+        )
+        train_config = TrainConfig(total_timesteps=steps, eval_episodes=1, checkpoint_interval=10**9)
+        marks: list[tuple[float, int]] = []
+        with tempfile.TemporaryDirectory() as run_dir:
+            hook = lambda _info, _writer, step, marks=marks: marks.append((time.perf_counter(), step))  # noqa: E731
+            Trainer(ACCEnv, dqn, train_config, run_dir, on_episode=hook).run()
+        config = {"implementation": "dqn_btom", "backbone": backbone, "precision": precision, **common}
+        yield {
+            "name": "dqn_train_sps",
+            "value": _training_rate(marks),
+            "unit": "env steps/s",
+            "config": config,
+        }
+    try:
+        from stable_baselines3 import DQN
+        from stable_baselines3.common.callbacks import BaseCallback
+    except ImportError:
+        print(
+            "dqn-btom-bench: no stable-baselines3 (pip install -e .[bench]); SB3 line skipped",
+            file=sys.stderr,
+        )
+        return
+
+    class EpisodeMarks(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.marks: list[tuple[float, int]] = []
+
+        def _on_step(self) -> bool:
+            if self.locals["dones"][0]:
+                self.marks.append((time.perf_counter(), self.num_timesteps))
+            return True
+
+    torch.set_num_threads(2)
+    model = DQN(
+        "MultiInputPolicy",
+        ACCEnv(),
+        buffer_size=10_000,
+        batch_size=32,
+        learning_starts=_WARMUP_STEPS,
+        train_freq=1,
+        gradient_steps=1,
+        policy_kwargs={"net_arch": [], "features_extractor_kwargs": {"cnn_output_dim": 256}},
+        device="cpu",
+        seed=0,
+    )
+    callback = EpisodeMarks()
+    model.learn(total_timesteps=steps, callback=callback)
+    config = {
+        "implementation": "stable-baselines3",
+        "backbone": "NatureCNN",
+        "precision": "float32",
+        **common,
+    }
+    yield {
+        "name": "dqn_train_sps",
+        "value": _training_rate(callback.marks),
+        "unit": "env steps/s",
+        "config": config,
+    }
+
+
+def _action_space():
+    from dqn_btom.envs import ACCEnv
+
+    return ACCEnv().action_space
+
+
 BENCHMARKS: dict[str, Callable[[float], Iterator[Result]]] = {
     "world": bench_world,
     "acc_env": bench_acc_env,
+    "dqn_update": bench_dqn_update,
+    "replay_memory": bench_replay_memory,
+    "dqn_training": bench_dqn_training,
 }
 
 

@@ -163,8 +163,9 @@ class ACCEnv(gym.Env):
             self.set_gap = float(self.np_random.uniform(*self.config.set_gap_range))
         self.world.reset(ego_speed=options.get("ego_speed"), initial_distance=options.get("initial_distance"))
         self._steps = 0
-        for _ in range(self.config.frame_stack):
-            self._push_frame()
+        frame = self.world.render(self.np_random, out=self._scratch)
+        for k in range(self.config.frame_stack):  # the first frame fills the stack, as replay rebuilds it
+            self._frames[..., 3 * k : 3 * k + 3] = frame
         return self._observation(), self._info(None)
 
     def step(self, action: int):

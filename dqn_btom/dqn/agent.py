@@ -1,0 +1,240 @@
+"""The hand-written DQN agent (eq. 2): online and target Q-networks, epsilon-greedy acting, TD updates.
+
+It knows nothing of driving: the same agent learns CartPole from vectors and the ACC from pixels.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn.functional as F  # noqa: N812
+
+from dqn_btom.dqn.networks import NetworkConfig, QNetwork
+from dqn_btom.dqn.replay import Batch, Observation
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Learner hyper-parameters. ``learning_rate`` is the paper's alpha in eq. (2).
+
+    ``tau == 1`` copies the online net into the target every ``target_update_interval`` updates;
+    ``tau < 1`` averages it in (Polyak) after every update. Epsilon decays linearly from
+    ``exploration_initial`` to ``exploration_final`` over ``exploration_fraction`` of the run's steps.
+    ``augment_shift`` > 0 pads images by that many pixels and crops them back at a random offset
+    (DrQ's random shift, for any aspect ratio). ``precision="bfloat16"`` runs the networks under CPU
+    autocast (weights, loss and optimiser stay float32): about 1.5x faster updates on CPUs with
+    AVX512-BF16, at bfloat16's three significant digits.
+    """
+
+    gamma: float = 0.99
+    learning_rate: float = 1e-4
+    batch_size: int = 32
+    buffer_size: int = 100_000
+    learning_starts: int = 1_000
+    train_freq: int = 1
+    gradient_steps: int = 1
+    target_update_interval: int = 1_000
+    tau: float = 1.0
+    double_dqn: bool = False
+    huber_delta: float = 1.0
+    max_grad_norm: float = 10.0
+    exploration_initial: float = 1.0
+    exploration_final: float = 0.05
+    exploration_fraction: float = 0.1
+    n_step: int = 1
+    augment_shift: int = 0
+    precision: str = "float32"
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"dqn.gamma must lie in [0, 1], got {self.gamma}")
+        if self.learning_rate <= 0:
+            raise ValueError(f"dqn.learning_rate must be positive, got {self.learning_rate}")
+        for key in (
+            "batch_size",
+            "buffer_size",
+            "train_freq",
+            "gradient_steps",
+            "target_update_interval",
+            "n_step",
+        ):
+            if getattr(self, key) < 1:
+                raise ValueError(f"dqn.{key} must be >= 1, got {getattr(self, key)}")
+        if self.learning_starts < 0 or self.augment_shift < 0:
+            raise ValueError("dqn.learning_starts and dqn.augment_shift must be >= 0")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"dqn.tau must lie in (0, 1], got {self.tau}")
+        for key in ("exploration_initial", "exploration_final", "exploration_fraction"):
+            if not 0.0 <= getattr(self, key) <= 1.0:
+                raise ValueError(f"dqn.{key} must lie in [0, 1], got {getattr(self, key)}")
+        if self.huber_delta <= 0 or self.max_grad_norm <= 0:
+            raise ValueError("dqn.huber_delta and dqn.max_grad_norm must be positive")
+        if self.precision not in ("float32", "bfloat16"):
+            raise ValueError(f"dqn.precision must be float32 or bfloat16, got {self.precision!r}")
+
+
+def linear_schedule(start: float, end: float, duration: int, t: int) -> float:
+    """``start`` at t = 0, ``end`` from t = duration on, linear in between."""
+    if duration <= 0:
+        return end
+    return start + (end - start) * min(t / duration, 1.0)
+
+
+class DQNAgent:
+    """``act(obs, eval_mode)`` and ``update(batch) -> metrics`` around an online and a target Q-network."""
+
+    def __init__(
+        self,
+        observation_space: gym.Space,
+        action_space: gym.spaces.Discrete,
+        config: DQNConfig,
+        total_timesteps: int,
+        seed: int = 0,
+    ) -> None:
+        if not isinstance(action_space, gym.spaces.Discrete):
+            raise TypeError(f"DQN needs a Discrete action space, got {type(action_space).__name__}")
+        self.config = config
+        self.n_actions = int(action_space.n)
+        self.total_timesteps = total_timesteps
+        torch.manual_seed(seed)
+        self.online = QNetwork(observation_space, self.n_actions, config.network)
+        self.target = copy.deepcopy(self.online).requires_grad_(False)
+        # fused: one kernel for the whole update on CPU, measurably faster than the per-tensor loop
+        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.learning_rate, fused=True)
+        self.rng = np.random.default_rng(seed)
+        self.augment_generator = torch.Generator().manual_seed(seed)
+        self.steps = 0  # exploratory act() calls, i.e. env steps taken while learning
+        self.updates = 0
+        self._bfloat16 = config.precision == "bfloat16"
+
+    def _autocast(self) -> torch.autocast:
+        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self._bfloat16)
+
+    @property
+    def epsilon(self) -> float:
+        c = self.config
+        duration = int(c.exploration_fraction * self.total_timesteps)
+        return linear_schedule(c.exploration_initial, c.exploration_final, duration, self.steps)
+
+    def act(self, obs: Observation, eval_mode: bool = False) -> int:
+        """Greedy in ``eval_mode``; else epsilon-greedy, and the step counts towards the schedule."""
+        if not eval_mode:
+            epsilon = self.epsilon
+            self.steps += 1
+            if self.rng.random() < epsilon:
+                return int(self.rng.integers(self.n_actions))
+        with torch.inference_mode(), self._autocast():
+            q = self.online(self._tensors(obs, batched=False))
+        return int(q.argmax(dim=1).item())
+
+    def q_values(self, obs: Observation) -> np.ndarray:
+        """Q(obs, .) for a batch of observations, as numpy."""
+        with torch.inference_mode(), self._autocast():
+            return self.online(self._tensors(obs, batched=True)).float().numpy()
+
+    def update(self, batch: Batch) -> dict[str, float]:
+        """One gradient step on the TD error of eq. (2), then the target network's update."""
+        c = self.config
+        obs = self._tensors(batch.obs, batched=True, augment=True)
+        next_obs = self._tensors(batch.next_obs, batched=True, augment=True)
+        action = torch.from_numpy(batch.action).long()
+        reward = torch.from_numpy(batch.reward)
+        not_done = 1.0 - torch.from_numpy(batch.terminated).float()
+        discount = torch.from_numpy(batch.discount)  # gamma^m for an m-step return (gamma for m = 1)
+        with torch.no_grad(), self._autocast():
+            next_q = self.target(next_obs).float()
+            if c.double_dqn:  # the online net picks the action, the target net values it
+                best = self.online(next_obs).argmax(dim=1, keepdim=True)
+                next_value = next_q.gather(1, best).squeeze(1)
+            else:
+                next_value = next_q.max(dim=1).values
+            td_target = reward + discount * not_done * next_value  # eq. (2): r + gamma max_a Q'(s', a)
+        with self._autocast():
+            q = self.online(obs).float().gather(1, action[:, None]).squeeze(1)
+        loss = F.huber_loss(q, td_target, delta=c.huber_delta)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(self.online.parameters(), c.max_grad_norm)
+        self.optimizer.step()
+        self.updates += 1
+        self._update_target()
+        return {
+            "losses/td_loss": loss.item(),
+            "losses/q_values": q.mean().item(),
+            "losses/grad_norm": grad_norm.item(),
+        }
+
+    def _update_target(self) -> None:
+        c = self.config
+        if c.tau < 1.0:
+            with torch.no_grad():
+                for target, online in zip(self.target.parameters(), self.online.parameters(), strict=True):
+                    target.lerp_(online, c.tau)
+        elif self.updates % c.target_update_interval == 0:
+            self.target.load_state_dict(self.online.state_dict())
+
+    # ------------------------------------------------------------------------------ tensors
+    def _tensors(
+        self, obs: Observation, batched: bool, augment: bool = False
+    ) -> dict[str, torch.Tensor] | torch.Tensor:
+        if not isinstance(obs, Mapping):
+            tensor = torch.as_tensor(np.asarray(obs))
+            return tensor if batched else tensor.unsqueeze(0)
+        out = {}
+        for key, value in obs.items():
+            tensor = torch.as_tensor(np.asarray(value))
+            out[key] = tensor if batched else tensor.unsqueeze(0)
+        image_key = self.online.image_key
+        if augment and self.config.augment_shift and image_key is not None:
+            out[image_key] = random_shift(out[image_key], self.config.augment_shift, self.augment_generator)
+        return out
+
+    # ------------------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "online": self.online.state_dict(),
+            "target": self.target.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "steps": self.steps,
+            "updates": self.updates,
+            "rng": self.rng.bit_generator.state,
+            "augment_rng": self.augment_generator.get_state(),
+            "config": asdict(self.config),
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        if state["config"] != asdict(self.config):
+            changed = sorted(
+                k for k in asdict(self.config) if state["config"].get(k) != asdict(self.config)[k]
+            )
+            raise ValueError(
+                f"checkpoint was made with a different DQN config (differs in: {', '.join(changed)})"
+            )
+        self.online.load_state_dict(state["online"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.steps, self.updates = int(state["steps"]), int(state["updates"])
+        self.rng.bit_generator.state = state["rng"]
+        self.augment_generator.set_state(state["augment_rng"])
+
+
+def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
+    """Pad NHWC images by ``pad`` (edge pixels repeated) and crop each back at a random integer offset.
+
+    Works for any height and width: rows and columns are shifted independently.
+    """
+    n, h, w, _ = images.shape
+    padded = F.pad(images.permute(0, 3, 1, 2).float(), (pad, pad, pad, pad), mode="replicate")
+    padded = padded.to(images.dtype).permute(0, 2, 3, 1)  # back to NHWC
+    dy = torch.randint(0, 2 * pad + 1, (n, 1, 1), generator=generator)
+    dx = torch.randint(0, 2 * pad + 1, (n, 1, 1), generator=generator)
+    rows = torch.arange(h).view(1, h, 1) + dy
+    cols = torch.arange(w).view(1, 1, w) + dx
+    return padded[torch.arange(n).view(n, 1, 1), rows, cols]

@@ -1,0 +1,253 @@
+"""The training loop: act, store, learn, log to TensorBoard, evaluate, checkpoint, resume.
+
+Checkpoints are written at episode ends (the first after every ``checkpoint_interval`` steps), holding
+the agent, the replay buffer, the env's random generator and every counter, so a killed run resumed
+from its last checkpoint continues exactly as if it had never stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch.utils.tensorboard import SummaryWriter
+from tqdm import tqdm
+
+from dqn_btom.dqn import checkpoint
+from dqn_btom.dqn.agent import DQNAgent, DQNConfig
+from dqn_btom.dqn.replay import ReplayBuffer
+
+LAST = "last.pt"
+BEST = "best.pt"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How long to train and how to watch it. Intervals count env steps."""
+
+    total_timesteps: int = 100_000
+    seed: int = 0
+    threads: int = 2
+    frame_stack: int = 1  # how many frames the env stacks into its image (the buffer rebuilds them)
+    eval_interval: int = 0  # 0: evaluate only at the end
+    eval_episodes: int = 10
+    stop_at_return: float | None = None  # end early once an evaluation's mean return reaches this
+    checkpoint_interval: int = 10_000
+    save_replay: bool = True
+    log_interval: int = 100
+    progress: bool = False
+
+    def __post_init__(self) -> None:
+        for key in (
+            "total_timesteps",
+            "threads",
+            "frame_stack",
+            "eval_episodes",
+            "checkpoint_interval",
+            "log_interval",
+        ):
+            if getattr(self, key) < 1:
+                raise ValueError(f"train.{key} must be >= 1, got {getattr(self, key)}")
+        if self.eval_interval < 0:
+            raise ValueError(f"train.eval_interval must be >= 0, got {self.eval_interval}")
+
+
+def evaluate(env: gym.Env, agent: DQNAgent, episodes: int, seed: int) -> list[float]:
+    """Greedy returns over ``episodes`` episodes seeded ``seed``, ``seed + 1``, ..."""
+    returns = []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(agent.act(obs, eval_mode=True))
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    return returns
+
+
+class Trainer:
+    """Owns the env, the agent, the buffer and the run folder of one training run."""
+
+    def __init__(
+        self,
+        make_env: Callable[[], gym.Env],
+        dqn: DQNConfig,
+        config: TrainConfig,
+        run_dir: str | Path,
+        on_episode: Callable[[dict[str, Any], SummaryWriter, int], None] | None = None,
+    ) -> None:
+        self.dqn, self.config, self.run_dir = dqn, config, Path(run_dir)
+        torch.set_num_threads(config.threads)
+        self.env = make_env()
+        self.eval_env = make_env()
+        self.agent = DQNAgent(
+            self.env.observation_space, self.env.action_space, dqn, config.total_timesteps, config.seed
+        )
+        self.buffer = ReplayBuffer(
+            dqn.buffer_size,
+            self.env.observation_space,
+            frame_stack=config.frame_stack,
+            n_step=dqn.n_step,
+            gamma=dqn.gamma,
+            seed=config.seed,
+        )
+        self.on_episode = on_episode
+        self.global_step = 0
+        self.episodes = 0
+        self.evaluations: list[dict[str, float]] = []
+        self.checkpoint_dir = self.run_dir / "checkpoints"
+
+    # ------------------------------------------------------------------------------ state
+    def _state(self) -> dict[str, Any]:
+        return {
+            "agent": self.agent.state_dict(),
+            "replay": self.buffer.state_dict() if self.config.save_replay else None,
+            "env_rng": self.env.unwrapped.np_random.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "global_step": self.global_step,
+            "episodes": self.episodes,
+            "evaluations": self.evaluations,
+            "train_config": asdict(self.config),
+        }
+
+    def save(self) -> None:
+        checkpoint.save(self.checkpoint_dir / LAST, self._state())
+
+    def restore(self) -> bool:
+        """Continue from ``checkpoints/last.pt`` if there is one; False when starting afresh."""
+        path = self.checkpoint_dir / LAST
+        if not path.exists():
+            return False
+        state = checkpoint.load(path, required=("agent", "env_rng", "global_step", "episodes"))
+        saved = {k: v for k, v in state["train_config"].items() if k not in ("total_timesteps", "progress")}
+        current = {k: v for k, v in asdict(self.config).items() if k not in ("total_timesteps", "progress")}
+        if saved != current:
+            changed = sorted(k for k in current if saved.get(k) != current[k])
+            raise ValueError(
+                f"checkpoint {path} was made with a different train config (differs in: {', '.join(changed)})"
+            )
+        if state["replay"] is None:
+            raise ValueError(
+                f"checkpoint {path} holds no replay buffer (save_replay=false): it cannot resume exactly"
+            )
+        self.agent.load_state_dict(state["agent"])
+        self.buffer.load_state_dict(state["replay"])
+        self.env.reset(seed=self.config.seed)  # creates the env's generator, then set it as it was
+        self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        self.global_step, self.episodes = int(state["global_step"]), int(state["episodes"])
+        self.evaluations = list(state["evaluations"])
+        return True
+
+    # ------------------------------------------------------------------------------ the loop
+    def run(self, resume: bool = False) -> dict[str, Any]:
+        c, d = self.config, self.dqn
+        resumed = resume and self.restore()
+        writer = SummaryWriter(
+            str(self.run_dir / "tensorboard"), purge_step=self.global_step + 1 if resumed else None
+        )
+        obs, _ = self.env.reset() if resumed else self.env.reset(seed=c.seed)
+        self.buffer.start_episode(obs)
+        episode_return, episode_length = 0.0, 0
+        next_checkpoint = (self.global_step // c.checkpoint_interval + 1) * c.checkpoint_interval
+        next_eval = (self.global_step // c.eval_interval + 1) * c.eval_interval if c.eval_interval else None
+        start_step, start_time = self.global_step, time.perf_counter()
+        stop = False
+        bar = tqdm(
+            total=c.total_timesteps,
+            initial=self.global_step,
+            disable=not (c.progress and sys.stdout.isatty()),
+        )
+        while self.global_step < c.total_timesteps and not stop:
+            action = self.agent.act(obs)
+            next_obs, reward, terminated, truncated, info = self.env.step(action)
+            self.global_step += 1
+            bar.update(1)
+            self.buffer.add(action, float(reward), next_obs, terminated)
+            episode_return += float(reward)
+            episode_length += 1
+            if self.global_step > d.learning_starts and self.global_step % d.train_freq == 0:
+                for _ in range(d.gradient_steps):
+                    metrics = self.agent.update(self.buffer.sample(d.batch_size))
+                if self.global_step % c.log_interval < d.train_freq:
+                    for key, value in metrics.items():
+                        writer.add_scalar(key, value, self.global_step)
+            if not (terminated or truncated):
+                obs = next_obs
+                continue
+            self.episodes += 1
+            sps = (self.global_step - start_step) / max(time.perf_counter() - start_time, 1e-9)
+            writer.add_scalar("charts/episodic_return", episode_return, self.global_step)
+            writer.add_scalar("charts/episodic_length", episode_length, self.global_step)
+            writer.add_scalar("charts/epsilon", self.agent.epsilon, self.global_step)
+            writer.add_scalar("charts/SPS", sps, self.global_step)
+            if self.on_episode is not None:
+                self.on_episode(info, writer, self.global_step)
+            if next_eval is not None and self.global_step >= next_eval:
+                next_eval += c.eval_interval
+                stop = self._evaluate(writer)
+            if self.global_step >= next_checkpoint or stop:
+                next_checkpoint += c.checkpoint_interval
+                self.save()
+            obs, _ = self.env.reset()
+            self.buffer.start_episode(obs)
+            episode_return, episode_length = 0.0, 0
+        bar.close()
+        if not stop:
+            self._evaluate(writer)
+        self.save()
+        writer.close()
+        return self._summary(time.perf_counter() - start_time)
+
+    def _evaluate(self, writer: SummaryWriter) -> bool:
+        """Greedy evaluation on the eval env; keeps the best weights. True when the goal is reached."""
+        returns = evaluate(self.eval_env, self.agent, self.config.eval_episodes, self.config.seed + 10_000)
+        mean = float(np.mean(returns))
+        best = max((e["mean_return"] for e in self.evaluations), default=-np.inf)
+        self.evaluations.append(
+            {"step": self.global_step, "mean_return": mean, "std_return": float(np.std(returns))}
+        )
+        writer.add_scalar("eval/mean_return", mean, self.global_step)
+        if mean > best:
+            checkpoint.save(
+                self.checkpoint_dir / BEST,
+                {"agent": self.agent.state_dict(), "global_step": self.global_step},
+            )
+        goal = self.config.stop_at_return
+        return goal is not None and mean >= goal
+
+    def _summary(self, wall_time: float) -> dict[str, Any]:
+        final = self.evaluations[-1]
+        summary = {
+            "global_step": self.global_step,
+            "episodes": self.episodes,
+            "updates": self.agent.updates,
+            "eval_mean_return": final["mean_return"],
+            "eval_std_return": final["std_return"],
+            "best_eval_return": max(e["mean_return"] for e in self.evaluations),
+            "evaluations": self.evaluations,
+            "wall_time_s": wall_time,
+        }
+        (self.run_dir / "train_summary.json").write_text(json.dumps(summary, indent=2))
+        return summary
+
+
+def train(
+    make_env: Callable[[], gym.Env] | str,
+    dqn: DQNConfig,
+    config: TrainConfig,
+    run_dir: str | Path,
+    resume: bool = False,
+) -> dict[str, Any]:
+    """Train a DQN on any Gymnasium env (an id or a factory); returns the run's summary."""
+    factory = (lambda: gym.make(make_env)) if isinstance(make_env, str) else make_env
+    return Trainer(factory, dqn, config, run_dir).run(resume=resume)

@@ -1,0 +1,148 @@
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, Trainer, train
+
+from . import chain
+
+CHAIN_DQN = DQNConfig(
+    gamma=chain.GAMMA,
+    learning_rate=1e-3,
+    batch_size=64,
+    buffer_size=20_000,
+    learning_starts=500,
+    target_update_interval=100,
+    exploration_initial=1.0,  # a uniformly random behaviour policy: off-policy Q-learning must find Q*
+    exploration_final=1.0,
+    network=NetworkConfig(backbone="mlp", mlp_layers=(64, 64)),
+)
+
+
+def scalars(run_dir, key: str) -> list[tuple[int, float]]:
+    events = EventAccumulator(str(run_dir / "tensorboard"))
+    events.Reload()
+    return [(e.step, e.value) for e in events.Scalars(key)]
+
+
+def test_learned_q_values_match_value_iteration_within_5_percent(tmp_path):
+    trainer = Trainer(
+        chain.ChainEnv, CHAIN_DQN, TrainConfig(total_timesteps=6000, threads=1, eval_episodes=2), tmp_path
+    )
+    trainer.run()
+    learned = trainer.agent.q_values(np.eye(chain.N_STATES, dtype=np.float32))
+    optimal = chain.optimal_q()
+    print("learned Q:\n", learned.round(3), "\noptimal Q*:\n", optimal.round(3))
+    np.testing.assert_allclose(learned, optimal, rtol=0.05)
+
+
+def test_tensorboard_holds_the_learners_keys(tmp_path):
+    train(
+        chain.ChainEnv,
+        CHAIN_DQN,
+        TrainConfig(total_timesteps=1200, threads=1, eval_episodes=1, log_interval=50),
+        tmp_path,
+    )
+    events = EventAccumulator(str(tmp_path / "tensorboard"))
+    events.Reload()
+    keys = set(events.Tags()["scalars"])
+    assert {
+        "losses/td_loss",
+        "losses/q_values",
+        "charts/epsilon",
+        "charts/episodic_return",
+        "charts/episodic_length",
+        "charts/SPS",
+    } <= keys
+    assert json.loads((tmp_path / "train_summary.json").read_text())["global_step"] == 1200
+
+
+def test_same_seed_twice_gives_identical_losses_and_returns(tmp_path):
+    config = TrainConfig(total_timesteps=1500, seed=5, threads=1, eval_episodes=3, log_interval=10)
+    first = train(chain.ChainEnv, CHAIN_DQN, config, tmp_path / "a")
+    second = train(chain.ChainEnv, CHAIN_DQN, config, tmp_path / "b")
+    assert first["evaluations"] == second["evaluations"]
+    for key in ("losses/td_loss", "charts/episodic_return"):
+        assert scalars(tmp_path / "a", key) == scalars(tmp_path / "b", key)
+    train(chain.ChainEnv, CHAIN_DQN, TrainConfig(**{**config.__dict__, "seed": 6}), tmp_path / "c")
+    assert scalars(tmp_path / "c", "losses/td_loss") != scalars(tmp_path / "a", "losses/td_loss")
+
+
+class CrashError(RuntimeError):
+    pass
+
+
+class CrashingChain(chain.ChainEnv):
+    """Dies like a killed process after a number of steps."""
+
+    steps_left = 0
+
+    def step(self, action):
+        CrashingChain.steps_left -= 1
+        if CrashingChain.steps_left < 0:
+            raise CrashError
+        return super().step(action)
+
+
+def test_a_killed_run_resumes_exactly(tmp_path):
+    config = TrainConfig(
+        total_timesteps=2500, seed=1, threads=1, eval_episodes=2, checkpoint_interval=400, log_interval=10
+    )
+    reference = Trainer(chain.ChainEnv, CHAIN_DQN, config, tmp_path / "reference")
+    reference.run()
+
+    CrashingChain.steps_left = 1730  # the eval env's steps count too; it dies between checkpoints
+    crashed = Trainer(CrashingChain, CHAIN_DQN, config, tmp_path / "run")
+    with pytest.raises(CrashError):
+        crashed.run()
+    resumed = Trainer(chain.ChainEnv, CHAIN_DQN, config, tmp_path / "run")
+    resumed.run(resume=True)
+
+    for a, b in zip(reference.agent.online.parameters(), resumed.agent.online.parameters(), strict=True):
+        assert torch.equal(a, b)
+    assert resumed.episodes == reference.episodes and resumed.global_step == 2500
+    # TensorBoard's episode log is continuous: the killed run's tail was purged, not duplicated
+    assert scalars(tmp_path / "run", "charts/episodic_return") == scalars(
+        tmp_path / "reference", "charts/episodic_return"
+    )
+
+
+def test_resume_refuses_a_checkpoint_of_another_config(tmp_path):
+    train(chain.ChainEnv, CHAIN_DQN, TrainConfig(total_timesteps=600, threads=1, eval_episodes=1), tmp_path)
+    other = DQNConfig(**{**CHAIN_DQN.__dict__, "learning_rate": 5e-4})
+    with pytest.raises(ValueError, match="different DQN config \\(differs in: learning_rate\\)"):
+        train(
+            chain.ChainEnv,
+            other,
+            TrainConfig(total_timesteps=900, threads=1, eval_episodes=1),
+            tmp_path,
+            resume=True,
+        )
+
+
+def test_resume_refuses_a_corrupt_checkpoint(tmp_path):
+    train(chain.ChainEnv, CHAIN_DQN, TrainConfig(total_timesteps=600, threads=1, eval_episodes=1), tmp_path)
+    (tmp_path / "checkpoints" / "last.pt").write_bytes(b"\x00" * 100)
+    with pytest.raises(ValueError, match="corrupt"):
+        train(
+            chain.ChainEnv,
+            CHAIN_DQN,
+            TrainConfig(total_timesteps=900, threads=1, eval_episodes=1),
+            tmp_path,
+            resume=True,
+        )
+
+
+def test_trains_on_any_gymnasium_env_id(tmp_path):
+    summary = train(
+        "CartPole-v1",
+        DQNConfig(learning_starts=100, network=NetworkConfig(backbone="mlp")),
+        TrainConfig(total_timesteps=400, threads=1, eval_episodes=2),
+        tmp_path,
+    )
+    assert summary["global_step"] == 400 and summary["updates"] == 300
+    assert isinstance(gym.make("CartPole-v1").action_space, gym.spaces.Discrete)
