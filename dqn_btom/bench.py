@@ -163,50 +163,32 @@ def _training_rate(marks: list[tuple[float, int]]) -> float:
     return (s1 - s0) / (t1 - t0)
 
 
-def bench_dqn_training(seconds: float) -> Iterator[Result]:
-    """Env steps/s while training on the ACC env with train_freq 1, against SB3's DQN if installed.
-
-    Same network (NatureCNN; features and scalars into one linear layer after a 256 hidden layer),
-    batch 32, buffer 10,000, one update per env step, 2 threads. Both are timed between episode ends
-    once learning has started, so start-up, warm-up and the final evaluation are left out alike.
-    """
-    import torch
-
+def _dqn_btom_rate(backbone: str, precision: str, steps: int) -> float:
     from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, Trainer
     from dqn_btom.envs import ACCEnv
 
-    steps = _WARMUP_STEPS + 30 * max(4, round(seconds))
-    common = {"steps_timed": steps - _WARMUP_STEPS - 30, "train_freq": 1, "batch": 32, "threads": 2}
-    for backbone, precision in _VARIANTS:
-        network = NetworkConfig(backbone=backbone)
-        dqn = DQNConfig(
-            batch_size=32,
-            buffer_size=10_000,
-            learning_starts=_WARMUP_STEPS,
-            precision=precision,
-            network=network,
-        )
-        train_config = TrainConfig(total_timesteps=steps, eval_episodes=1, checkpoint_interval=10**9)
-        marks: list[tuple[float, int]] = []
-        with tempfile.TemporaryDirectory() as run_dir:
-            hook = lambda _info, _writer, step, marks=marks: marks.append((time.perf_counter(), step))  # noqa: E731
-            Trainer(ACCEnv, dqn, train_config, run_dir, on_episode=hook).run()
-        config = {"implementation": "dqn_btom", "backbone": backbone, "precision": precision, **common}
-        yield {
-            "name": "dqn_train_sps",
-            "value": _training_rate(marks),
-            "unit": "env steps/s",
-            "config": config,
-        }
+    network = NetworkConfig(backbone=backbone)
+    dqn = DQNConfig(
+        batch_size=32, buffer_size=10_000, learning_starts=_WARMUP_STEPS, precision=precision, network=network
+    )
+    train_config = TrainConfig(total_timesteps=steps, eval_episodes=1, checkpoint_interval=10**9)
+    marks: list[tuple[float, int]] = []
+    with tempfile.TemporaryDirectory() as run_dir:
+        hook = lambda _info, _writer, step: marks.append((time.perf_counter(), step))  # noqa: E731
+        Trainer(ACCEnv, dqn, train_config, run_dir, on_episode=hook).run()
+    return _training_rate(marks)
+
+
+def _sb3_rate(steps: int) -> float | None:
+    """SB3's DQN on the same env, network, batch and buffer; None when SB3 is not installed."""
     try:
         from stable_baselines3 import DQN
         from stable_baselines3.common.callbacks import BaseCallback
     except ImportError:
-        print(
-            "dqn-btom-bench: no stable-baselines3 (pip install -e .[bench]); SB3 line skipped",
-            file=sys.stderr,
-        )
-        return
+        return None
+    import torch
+
+    from dqn_btom.envs import ACCEnv
 
     class EpisodeMarks(BaseCallback):
         def __init__(self) -> None:
@@ -219,6 +201,7 @@ def bench_dqn_training(seconds: float) -> Iterator[Result]:
             return True
 
     torch.set_num_threads(2)
+    policy = {"net_arch": [], "features_extractor_kwargs": {"cnn_output_dim": 256}}
     model = DQN(
         "MultiInputPolicy",
         ACCEnv(),
@@ -227,24 +210,48 @@ def bench_dqn_training(seconds: float) -> Iterator[Result]:
         learning_starts=_WARMUP_STEPS,
         train_freq=1,
         gradient_steps=1,
-        policy_kwargs={"net_arch": [], "features_extractor_kwargs": {"cnn_output_dim": 256}},
+        policy_kwargs=policy,
         device="cpu",
         seed=0,
     )
     callback = EpisodeMarks()
     model.learn(total_timesteps=steps, callback=callback)
-    config = {
-        "implementation": "stable-baselines3",
-        "backbone": "NatureCNN",
-        "precision": "float32",
-        **common,
-    }
-    yield {
-        "name": "dqn_train_sps",
-        "value": _training_rate(callback.marks),
-        "unit": "env steps/s",
-        "config": config,
-    }
+    return _training_rate(callback.marks)
+
+
+def bench_dqn_training(seconds: float) -> Iterator[Result]:
+    """Env steps/s while training on the ACC env with train_freq 1, against SB3's DQN if installed.
+
+    Same network (NatureCNN; features and scalars into one linear layer after a 256 hidden layer),
+    batch 32, buffer 10,000, one update per env step, 2 threads. Each is timed between episode ends
+    once learning has started (start-up, warm-up and final evaluation left out alike), three times
+    in interleaved rounds; the median is the value.
+    """
+    steps = _WARMUP_STEPS + 30 * max(4, round(seconds))
+    runs: dict[tuple[str, str, str], list[float]] = {}
+    for _ in range(3):
+        for backbone, precision in _VARIANTS:
+            runs.setdefault(("dqn_btom", backbone, precision), []).append(
+                _dqn_btom_rate(backbone, precision, steps)
+            )
+        sb3 = _sb3_rate(steps)
+        if sb3 is not None:
+            runs.setdefault(("stable-baselines3", "NatureCNN", "float32"), []).append(sb3)
+    if not any(key[0] == "stable-baselines3" for key in runs):
+        print(
+            "dqn-btom-bench: no stable-baselines3 (pip install -e .[bench]); SB3 line skipped",
+            file=sys.stderr,
+        )
+    common = {"steps_timed": steps - _WARMUP_STEPS - 30, "train_freq": 1, "batch": 32, "threads": 2}
+    for (implementation, backbone, precision), rates in runs.items():
+        config = {"implementation": implementation, "backbone": backbone, "precision": precision, **common}
+        config["runs"] = [round(rate, 2) for rate in rates]
+        yield {
+            "name": "dqn_train_sps",
+            "value": float(np.median(rates)),
+            "unit": "env steps/s",
+            "config": config,
+        }
 
 
 def _action_space():

@@ -204,6 +204,7 @@ class DQNAgent:
             "optimizer": self.optimizer.state_dict(),
             "steps": self.steps,
             "updates": self.updates,
+            "epsilon": self.epsilon,  # for inspection; it follows from steps
             "rng": self.rng.bit_generator.state,
             "augment_rng": self.augment_generator.get_state(),
             "config": asdict(self.config),

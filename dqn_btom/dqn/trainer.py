@@ -2,7 +2,9 @@
 
 Checkpoints are written at episode ends (the first after every ``checkpoint_interval`` steps), holding
 the agent, the replay buffer, the env's random generator and every counter, so a killed run resumed
-from its last checkpoint continues exactly as if it had never stopped.
+from its last checkpoint continues exactly as if it had never stopped. The last checkpoint of a
+finished run is written where the run stopped, possibly mid-episode; resuming it with a larger
+``total_timesteps`` starts a fresh episode there.
 """
 
 from __future__ import annotations
@@ -152,6 +154,8 @@ class Trainer:
     def run(self, resume: bool = False) -> dict[str, Any]:
         c, d = self.config, self.dqn
         resumed = resume and self.restore()
+        if resumed and self.global_step >= c.total_timesteps and self.evaluations:
+            return self._summary(0.0)  # nothing left to do: the run had finished
         writer = SummaryWriter(
             str(self.run_dir / "tensorboard"), purge_step=self.global_step + 1 if resumed else None
         )
@@ -193,10 +197,10 @@ class Trainer:
             if self.on_episode is not None:
                 self.on_episode(info, writer, self.global_step)
             if next_eval is not None and self.global_step >= next_eval:
-                next_eval += c.eval_interval
+                next_eval = (self.global_step // c.eval_interval + 1) * c.eval_interval
                 stop = self._evaluate(writer)
             if self.global_step >= next_checkpoint or stop:
-                next_checkpoint += c.checkpoint_interval
+                next_checkpoint = (self.global_step // c.checkpoint_interval + 1) * c.checkpoint_interval
                 self.save()
             obs, _ = self.env.reset()
             self.buffer.start_episode(obs)

@@ -6,7 +6,7 @@ import pytest
 from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, train
 
 # After RL Zoo's tuned CartPole DQN, with Double DQN and a lower learning rate (seeds 0-3 all reached
-# 500 within 56k steps here; without them seed 2 never did). RL Zoo's target interval counts env steps,
+# 499.5-500 within 51k steps here; without them seed 2 never did). RL Zoo's target interval counts env steps,
 # ours counts updates: one hard copy per training burst of 128 updates.
 CARTPOLE = DQNConfig(
     gamma=0.99,

@@ -137,6 +137,31 @@ def test_resume_refuses_a_corrupt_checkpoint(tmp_path):
         )
 
 
+def test_learns_from_the_acc_envs_pixels_through_xception_lite(tmp_path):
+    from dqn_btom.envs import ACCEnv
+
+    dqn = DQNConfig(
+        batch_size=8,
+        learning_starts=40,
+        buffer_size=500,
+        target_update_interval=20,
+        network=NetworkConfig(width=8),
+    )
+    trainer = Trainer(
+        lambda: ACCEnv({"frame_stack": 2}),
+        dqn,
+        TrainConfig(total_timesteps=90, frame_stack=2, eval_episodes=1, threads=1),
+        tmp_path,
+    )
+    obs, _ = trainer.eval_env.reset(seed=0)
+    before = trainer.agent.q_values({k: v[None] for k, v in obs.items()})
+    summary = trainer.run()
+    after = trainer.agent.q_values({k: v[None] for k, v in obs.items()})
+    assert summary["updates"] == 50 and trainer.episodes == 3
+    assert not np.allclose(before, after)
+    assert trainer.buffer.nbytes <= 1.05 * 500 * (72 * 128 * 3 + 8)  # one frame per slot, not the stack
+
+
 def test_trains_on_any_gymnasium_env_id(tmp_path):
     summary = train(
         "CartPole-v1",
@@ -146,3 +171,10 @@ def test_trains_on_any_gymnasium_env_id(tmp_path):
     )
     assert summary["global_step"] == 400 and summary["updates"] == 300
     assert isinstance(gym.make("CartPole-v1").action_space, gym.spaces.Discrete)
+
+
+def test_resuming_a_finished_run_changes_nothing(tmp_path):
+    config = TrainConfig(total_timesteps=600, threads=1, eval_episodes=1)
+    first = train(chain.ChainEnv, CHAIN_DQN, config, tmp_path)
+    again = train(chain.ChainEnv, CHAIN_DQN, config, tmp_path, resume=True)
+    assert again["evaluations"] == first["evaluations"] and again["updates"] == first["updates"]
