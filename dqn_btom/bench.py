@@ -93,6 +93,29 @@ def _acc_space():
     return ACCEnv().observation_space
 
 
+def bench_acca_env(seconds: float) -> Iterator[Result]:
+    """ACCA env steps: one 10 s interval of classical-ACC driving with the driver, the belief and a render."""
+    from dqn_btom.envs import ACCAEnv
+
+    for driver in ("conservative", "aggressive"):
+        env = ACCAEnv({"driver": driver, "use_belief": True})
+        env.reset(seed=0)
+        env.action_space.seed(0)
+
+        def once(env: ACCAEnv = env) -> None:
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            if terminated or truncated:
+                env.reset()
+
+        config = {"driver": driver, "interval_s": env.config.interval, "size": "72x128", "threads": 1}
+        yield {
+            "name": "acca_env_step",
+            "value": _rate(once, seconds, warmup=5),
+            "unit": "steps/s",
+            "config": config,
+        }
+
+
 _VARIANTS = (
     ("xception_lite", "float32"),
     ("xception_lite", "bfloat16"),
@@ -263,6 +286,7 @@ def _action_space():
 BENCHMARKS: dict[str, Callable[[float], Iterator[Result]]] = {
     "world": bench_world,
     "acc_env": bench_acc_env,
+    "acca_env": bench_acca_env,
     "dqn_update": bench_dqn_update,
     "replay_memory": bench_replay_memory,
     "dqn_training": bench_dqn_training,

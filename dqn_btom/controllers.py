@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -13,30 +14,38 @@ import numpy as np
 class ConstantTimeGapController:
     """Constant-time-gap ACC after SUMO's ACC model (Xiao et al.), with a kinematic safety override.
 
-    Gap control: a = k_space (d - d0 - tau_set v) + k_speed (v_lead - v), with SUMO's gains 0.23 and 0.07.
+    Gap control: a = k_space (d - d*) + k_speed (v_lead - v), with SUMO's gains 0.23 and 0.07 and the
+    desired distance d* = tau_set v + d0 exp(-v / margin_speed): the ego stops ``standstill_distance``
+    behind a standing lead, and at speed the time gap in steady following is the set gap itself.
     Closing in too fast on a lead that is nearer than the set gap switches to collision avoidance
     (speed gain 0.8), far away it cruises towards ``cruise_speed``, and whenever the deceleration needed
-    to stop short of the lead (at ``safety_margin``) exceeds what the gap law asks for, that is applied.
+    to stop closing in short of the lead (at ``safety_margin``) exceeds ``avoidance_threshold`` and what
+    the gap law asks for, that is applied.
     """
 
     gain_space: float = 0.23
     gain_speed: float = 0.07
     avoidance_gain_speed: float = 0.8
     standstill_distance: float = 2.0
+    margin_speed: float = 3.0
     cruise_speed: float = 20.0
     cruise_gain: float = 0.4
     safety_margin: float = 1.0
+    avoidance_threshold: float = 1.0  # m/s^2 of needed braking above which the override takes over
 
     def acceleration(self, distance: float, ego_speed: float, lead_speed: float, set_gap: float) -> float:
         """Desired ego acceleration (m/s^2), before the vehicle's own limits."""
-        gap_error = distance - self.standstill_distance - set_gap * ego_speed
+        margin = self.standstill_distance * math.exp(-ego_speed / self.margin_speed)
+        gap_error = distance - set_gap * ego_speed - margin
         closing = lead_speed - ego_speed
         speed_gain = self.avoidance_gain_speed if gap_error < 0 and closing < 0 else self.gain_speed
         accel = self.gain_space * gap_error + speed_gain * closing
         accel = min(accel, self.cruise_gain * (self.cruise_speed - ego_speed))
-        if closing < 0:
+        if closing < 0:  # collision avoidance: the deceleration that stops the closing in before the margin
             room = max(distance - self.safety_margin, 1e-3)
-            accel = min(accel, -closing * closing / (2.0 * room))
+            needed = closing * closing / (2.0 * room)
+            if needed > self.avoidance_threshold:
+                accel = min(accel, -needed)
         return accel
 
 
@@ -56,3 +65,46 @@ class ClassicalACCPolicy:
             info["distance"], float(obs["speed"][0]), info["lead_speed"], float(obs["set_gap"][0])
         )
         return int(np.argmin(np.abs(self.accelerations - desired)))
+
+
+# ------------------------------------------------------------------------------ baseline assistants
+# Actions of dqn_btom/ACCA-v0: 0 = +gap_step, 1 = -gap_step, 2 = keep.
+_INCREASE, _DECREASE, _KEEP = 0, 1, 2
+
+
+def step_towards(set_gap: float, target: float, floor: float, ceiling: float, step: float) -> int:
+    """The ACCA action that moves ``set_gap`` towards the legal gap nearest ``target``.
+
+    It steps only when the target is more than 0.6 steps away: a target halfway between two settings
+    does not make the gap flap between them.
+    """
+    goal = min(max(target, floor), ceiling)
+    if goal > set_gap + 0.6 * step:
+        return _INCREASE
+    if goal < set_gap - 0.6 * step:
+        return _DECREASE
+    return _KEEP
+
+
+class FixedGapAssistant:
+    """Never changes the set gap (the paper's starting point: 5 s)."""
+
+    def act(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
+        return _KEEP
+
+
+class OracleAssistant:
+    """Knows the driver's true preferred gap and steps to the nearest legal gap: the upper bound."""
+
+    def __init__(self, floor: float, ceiling: float, step: float) -> None:
+        self.floor, self.ceiling, self.step = floor, ceiling, step
+
+    def act(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
+        return step_towards(info["set_gap"], info["preferred_gap"], self.floor, self.ceiling, self.step)
+
+
+class BeliefGreedyAssistant(OracleAssistant):
+    """Steps towards the posterior mean of the driver's preferred gap (no learning, just the belief)."""
+
+    def act(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
+        return step_towards(info["set_gap"], info["belief_mean"], self.floor, self.ceiling, self.step)

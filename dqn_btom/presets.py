@@ -60,6 +60,13 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
         options = typing.get_args(hint)
         if value is None and type(None) in options:
             return None
+        for option in options:  # an already-built value (a dataclass, say) is taken as it is
+            if (
+                isinstance(option, type)
+                and option not in (float, int, bool, str)
+                and isinstance(value, option)
+            ):
+                return value
         return _coerce(value, next(o for o in options if o is not type(None)), where)
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
@@ -70,6 +77,11 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
         if len(args) != len(value):
             raise TypeError(f"{where}: expected {len(args)} values, got {len(value)}: {value!r}")
         return tuple(_coerce(v, a, where) for v, a in zip(value, args, strict=True))
+    if origin in (dict, Mapping):
+        if not isinstance(value, Mapping):
+            raise TypeError(f"{where}: expected a mapping, got {type(value).__name__} {value!r}")
+        key_hint, value_hint = typing.get_args(hint) or (Any, Any)
+        return {_coerce(k, key_hint, where): _coerce(v, value_hint, f"{where}.{k}") for k, v in value.items()}
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise TypeError(f"{where}: expected a number, got {type(value).__name__} {value!r}")

@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 
@@ -38,8 +40,14 @@ def test_controller_brakes_when_too_close_and_closes_in_when_far():
     controller = ConstantTimeGapController()
     assert controller.acceleration(distance=5.0, ego_speed=10.0, lead_speed=10.0, set_gap=2.0) < 0
     assert controller.acceleration(distance=60.0, ego_speed=10.0, lead_speed=10.0, set_gap=2.0) > 0
-    steady = controller.acceleration(distance=2.0 + 20.0, ego_speed=10.0, lead_speed=10.0, set_gap=2.0)
+    # in steady following at speed the distance is the set time gap itself (plus a vanishing margin)
+    steady = controller.acceleration(
+        distance=20.0 + 2.0 * math.exp(-10.0 / 3.0), ego_speed=10.0, lead_speed=10.0, set_gap=2.0
+    )
     assert steady == pytest.approx(0.0)
+    assert controller.acceleration(distance=2.0, ego_speed=0.0, lead_speed=0.0, set_gap=2.0) == pytest.approx(
+        0.0
+    )
 
 
 def test_safety_override_asks_for_the_braking_physics_needs():

@@ -5,13 +5,27 @@ from __future__ import annotations
 import gymnasium as gym
 
 from dqn_btom.envs.acc import ACCConfig, ACCEnv, ACCReward
+from dqn_btom.envs.acca import ACCAConfig, ACCAEnv, ACCAReward
 
 ACC_ID = "dqn_btom/ACC-v0"
+ACCA_ID = "dqn_btom/ACCA-v0"
 
-__all__ = ["ACC_ID", "ACCConfig", "ACCEnv", "ACCReward", "register_envs"]
+__all__ = [
+    "ACCA_ID",
+    "ACC_ID",
+    "ACCAConfig",
+    "ACCAEnv",
+    "ACCAReward",
+    "ACCConfig",
+    "ACCEnv",
+    "ACCReward",
+    "register_envs",
+]
 
 
 def register_envs() -> None:
     """Register every task env with Gymnasium (idempotent)."""
     if ACC_ID not in gym.registry:
         gym.register(id=ACC_ID, entry_point="dqn_btom.envs.acc:ACCEnv")
+    if ACCA_ID not in gym.registry:
+        gym.register(id=ACCA_ID, entry_point="dqn_btom.envs.acca:ACCAEnv")

@@ -166,7 +166,7 @@ class ACCEnv(gym.Env):
         frame = self.world.render(self.np_random, out=self._scratch)
         for k in range(self.config.frame_stack):  # the first frame fills the stack, as replay rebuilds it
             self._frames[..., 3 * k : 3 * k + 3] = frame
-        return self._observation(), self._info(None)
+        return self.observation(), self._info(None)
 
     def step(self, action: int):
         if not self.action_space.contains(action):
@@ -174,7 +174,7 @@ class ACCEnv(gym.Env):
         world = self.world
         world.hold(self._accelerations[int(action)], self._physics_steps)
         self._steps += 1
-        self._push_frame()
+        self.capture_frame()
         terms = self.config.reward.terms(
             world.zone, world.collided, world.ego_speed, world.time_gap, self.set_gap
         )
@@ -182,9 +182,9 @@ class ACCEnv(gym.Env):
         truncated = not terminated and (
             self._steps >= self.config.max_steps or world.time >= self.config.time_limit - 1e-9
         )
-        return self._observation(), float(sum(terms.values())), terminated, truncated, self._info(terms)
+        return self.observation(), float(sum(terms.values())), terminated, truncated, self._info(terms)
 
-    def _push_frame(self) -> None:
+    def capture_frame(self) -> None:
         """Render the newest frame into the stack (in place when there is no stack to shift)."""
         if self.config.frame_stack == 1:
             self.world.render(self.np_random, out=self._frames)
@@ -197,7 +197,7 @@ class ACCEnv(gym.Env):
             return self._frames[..., -3:].copy()
         return None
 
-    def _observation(self) -> dict[str, np.ndarray]:
+    def observation(self) -> dict[str, np.ndarray]:
         return {
             "image": self._frames.copy(),
             "speed": np.array([self.world.ego_speed], np.float32),

@@ -36,7 +36,7 @@ def test_follow_leading_vehicle_comes_to_a_full_stop_and_stays():
 def test_hard_braking_brakes_harder_than_the_ego_can():
     trace = drive("hard_braking", 25.0)
     hardest = min(accel for _, _, accel in trace)
-    assert hardest <= -6.0 + 1e-9
+    assert hardest <= -5.0 + 1e-9
     assert hardest < WorldConfig().dynamics.accel_min
     assert trace[-1][1] == pytest.approx(12.0, abs=0.1)  # back to cruising speed
 

@@ -1,0 +1,366 @@
+"""``dqn_btom/ACCA-v0``: suggest time-gap changes that suit the driver, learning from their interventions.
+
+One step is one decision interval (``interval`` seconds of driving). The assistant's action changes the
+ACC's set gap by +0.2 s, -0.2 s or keeps it; the env clips the result to [gap_floor, gap_max], so no
+policy can leave the safe range (the shield lives here). Then the ACC drives — the classical controller,
+or a trained ACC checkpoint — while the simulated driver watches: every ``check_interval`` they may
+intervene (brake or accelerate), take control after their reaction time, and hand it back once the gap
+looks right to them; that gap is their revealed preference. The ADAS observes all of it and updates its
+belief about the driver's preferred gap (eq. 1, by BToM inverse planning).
+
+The set gap and the belief persist across the episodes of a run (a car keeps its driver's setting and
+its knowledge of the driver); ``reset(seed=...)`` starts a new run from ``initial_set_gap`` and a
+uniform belief, ``reset()`` without a seed continues. ``persist_set_gap=false`` restarts the set gap
+every episode.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from dqn_btom import presets
+from dqn_btom.belief import BeliefConfig, BeliefFilter, InversePlanner
+from dqn_btom.controllers import ConstantTimeGapController
+from dqn_btom.drivers import NONE, DriverConfig, DriverModel, load_driver
+from dqn_btom.envs.acc import ACCConfig, ACCEnv
+from dqn_btom.world import Zone
+
+INCREASE, DECREASE, KEEP = 0, 1, 2  # the paper's three suggestions
+_DRIVER_CONTROL = ConstantTimeGapController(gain_space=0.4, gain_speed=0.6)  # a human closing in by hand
+
+
+@dataclass(frozen=True)
+class ACCAReward:
+    """Our reading of eq. (4), by named terms (DESIGN.md, "The ACCA task").
+
+    r = scale * (-collision [on collision] - disagreement * |tau_set - tau_revealed| [the driver
+    intervened with the lead in the yellow or green zone] + accepted [no intervention: eq. 4's
+    r_diff = 10 for "no difference"] + speed * v_mean + alive)
+    """
+
+    collision: float = 200.0
+    disagreement: float = 1.0
+    accepted: float = 10.0
+    speed: float = 0.2
+    alive: float = 0.1
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            if getattr(self, name) < 0:
+                raise ValueError(
+                    f"acca.reward.{name} must be >= 0 (signs are in the terms), got {getattr(self, name)}"
+                )
+
+
+@dataclass(frozen=True)
+class ACCAConfig:
+    """The ACCA task. Gaps in s; ``interval`` is the length of one decision interval in s."""
+
+    acc: ACCConfig = field(default_factory=ACCConfig)
+    acc_checkpoint: str | None = None  # a trained ACC (dqn_btom checkpoint); None: the classical ACC
+    driver: str | DriverConfig = "conservative"
+    belief: BeliefConfig = field(default_factory=BeliefConfig)
+    reward: ACCAReward = field(default_factory=ACCAReward)
+    interval: float = 10.0
+    max_steps: int = 15
+    gap_step: float = 0.2
+    initial_set_gap: float = 5.0
+    gap_floor: float = 1.2
+    gap_max: float = 7.0
+    persist_set_gap: bool = True
+    start_at_set_gap: bool = True  # each episode starts following at the set gap, not at the lead's distance
+    use_belief: bool = False
+
+    def __post_init__(self) -> None:
+        red = self.acc.world.zones.red
+        if self.gap_floor < red:
+            raise ValueError(f"acca.gap_floor {self.gap_floor} lies inside the red zone (< {red} s)")
+        if self.gap_floor > self.gap_max:
+            raise ValueError(f"acca.gap_floor {self.gap_floor} is above acca.gap_max {self.gap_max}")
+        if not self.gap_floor <= self.initial_set_gap <= self.gap_max:
+            raise ValueError(
+                f"acca.initial_set_gap must lie in [{self.gap_floor}, {self.gap_max}], "
+                f"got {self.initial_set_gap}"
+            )
+        if self.gap_step <= 0:
+            raise ValueError(f"acca.gap_step must be positive, got {self.gap_step}")
+        steps = self.interval / self.acc.world.dynamics.dt
+        if self.interval <= 0 or abs(steps - round(steps)) > 1e-6:
+            raise ValueError(f"acca.interval must be a positive multiple of dt, got {self.interval}")
+        if self.max_steps < 1:
+            raise ValueError(f"acca.max_steps must be >= 1, got {self.max_steps}")
+        low, high = self.acc.gap_bounds
+        if not (low <= self.gap_floor and self.gap_max <= high):
+            raise ValueError("acca's [gap_floor, gap_max] must lie within acc.set_gap_range")
+        if isinstance(self.driver, str):
+            object.__setattr__(self, "driver", load_driver(self.driver))
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> ACCAConfig:
+        data = dict(mapping)
+        if isinstance(data.get("acc"), Mapping):
+            data["acc"] = ACCConfig.from_mapping(data["acc"])
+        if isinstance(data.get("driver"), Mapping):
+            data["driver"] = load_driver(data["driver"])
+        if isinstance(data.get("belief"), Mapping):
+            data["belief"] = presets.build(BeliefConfig, data["belief"], "acca.belief")
+        if isinstance(data.get("reward"), Mapping):
+            data["reward"] = presets.build(ACCAReward, data["reward"], "acca.reward")
+        return presets.build(cls, data, "acca")
+
+
+class ClassicalACC:
+    """The constant-time-gap controller, continuously (every physics step), on the true state."""
+
+    def __init__(self, controller: ConstantTimeGapController | None = None) -> None:
+        self.controller = controller or ConstantTimeGapController()
+
+    def reset(self) -> None:
+        pass
+
+    def acceleration(self, acc_env: ACCEnv) -> float:
+        w = acc_env.world
+        return self.controller.acceleration(w.distance, w.ego_speed, w.lead_speed, acc_env.set_gap)
+
+
+class LearnedACC:
+    """A trained ACC: greedy actions of a DQN checkpoint, one per ACC decision period, on its pixels."""
+
+    def __init__(self, checkpoint_path: str, acc_env: ACCEnv) -> None:
+        from dqn_btom.dqn import DQNAgent, DQNConfig, NetworkConfig, checkpoint
+
+        state = checkpoint.load(checkpoint_path, required=("agent",))
+        saved = dict(state["agent"]["config"])
+        saved["network"] = presets.build(NetworkConfig, saved["network"], "acc_checkpoint.network")
+        config = presets.build(DQNConfig, saved, "acc_checkpoint")
+        self.agent = DQNAgent(acc_env.observation_space, acc_env.action_space, config, total_timesteps=1)
+        try:
+            self.agent.online.load_state_dict(state["agent"]["online"])
+        except RuntimeError as error:
+            first = str(error).splitlines()[1].strip() if len(str(error).splitlines()) > 1 else str(error)
+            raise ValueError(
+                f"acc_checkpoint {checkpoint_path} does not fit this ACC env ({first})"
+            ) from None
+        self._period = round(acc_env.config.decision_period / acc_env.config.world.dynamics.dt)
+        self._accelerations = acc_env.config.accelerations
+        self._steps, self._accel = 0, 0.0
+
+    def reset(self) -> None:
+        self._steps = 0
+
+    def acceleration(self, acc_env: ACCEnv) -> float:
+        if self._steps % self._period == 0:
+            acc_env.capture_frame()
+            self._accel = self._accelerations[self.agent.act(acc_env.observation(), eval_mode=True)]
+        self._steps += 1
+        return self._accel
+
+
+class ACCAEnv(gym.Env):
+    """Observation: ``image`` (the dashcam), ``set_gap``, ``speed`` and, with ``use_belief``, ``belief``
+    (posterior mean, std and entropy of the driver's preferred gap). Actions: +0.2 s, -0.2 s, keep."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
+
+    def __init__(self, config: ACCAConfig | Mapping[str, Any] | None = None, render_mode: str | None = None):
+        if config is None:
+            config = ACCAConfig()
+        elif isinstance(config, Mapping):
+            config = ACCAConfig.from_mapping(config)
+        elif not isinstance(config, ACCAConfig):
+            raise TypeError(f"config must be an ACCAConfig or a mapping, got {type(config).__name__}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.config, self.render_mode = config, render_mode
+        self.acc_env = ACCEnv(config.acc)
+        self.world = self.acc_env.world
+        self.driver = DriverModel(config.driver, self.world.weather)
+        self.belief = BeliefFilter(config.belief)
+        self.observer = InversePlanner(self.driver, self.belief)
+        self.acc = (
+            LearnedACC(config.acc_checkpoint, self.acc_env) if config.acc_checkpoint else ClassicalACC()
+        )
+        cam = config.acc.world.camera
+        observation = {
+            "image": spaces.Box(0, 255, (cam.height, cam.width, 3), np.uint8),
+            "set_gap": spaces.Box(config.gap_floor, config.gap_max, (1,), np.float32),
+            "speed": spaces.Box(0.0, config.acc.world.dynamics.max_speed, (1,), np.float32),
+        }
+        if config.use_belief:
+            observation["belief"] = spaces.Box(0.0, max(config.belief.high, 10.0), (3,), np.float32)
+        self.observation_space = spaces.Dict(observation)
+        self.action_space = spaces.Discrete(3)
+        self._physics_per_interval = round(config.interval / config.acc.world.dynamics.dt)
+        self._frame = np.zeros((cam.height, cam.width, 3), np.uint8)
+        self._new_run()
+
+    def _new_run(self) -> None:
+        self.set_gap = self.config.initial_set_gap
+        self.belief.reset()
+        self._steps = 0
+        self._driver_in_control = False
+        self._pending_takeover: float | None = None  # time at which a decided intervention begins
+        self._direction: int | None = None
+
+    # ------------------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._new_run()
+        elif not self.config.persist_set_gap:
+            self.set_gap = self.config.initial_set_gap
+        options: dict[str, Any] = {"set_gap": self.set_gap}
+        if self.config.start_at_set_gap:
+            lead = self.world.lead
+            options["initial_distance"] = max(self.set_gap * lead.initial_speed, 2.0)
+        self.acc_env.reset(seed=int(self.np_random.integers(2**31)), options=options)
+        self.acc.reset()
+        self._steps = 0
+        self._driver_in_control, self._pending_takeover = False, None
+        self._next_check = self.world.time + self.driver.config.check_interval
+        self.world.render(self.np_random, out=self._frame)
+        return self.observation(), self._info(None)
+
+    def step(self, action: int):
+        if not self.action_space.contains(action):
+            raise ValueError(
+                f"action must be 0 (+{self.config.gap_step} s), 1 (-{self.config.gap_step} s) "
+                f"or 2 (keep), got {action!r}"
+            )
+        change = {INCREASE: self.config.gap_step, DECREASE: -self.config.gap_step, KEEP: 0.0}[int(action)]
+        # The shield: whatever the policy asks, the set gap stays in the safe range.
+        self.set_gap = round(min(max(self.set_gap + change, self.config.gap_floor), self.config.gap_max), 6)
+        self.acc_env.set_gap = self.set_gap
+        self.belief.predict()
+        outcome = self._drive_interval()
+        self._steps += 1
+        self.world.render(self.np_random, out=self._frame)
+        terms = self._reward_terms(outcome)
+        terminated = outcome["collision"]
+        truncated = not terminated and self._steps >= self.config.max_steps
+        return (
+            self.observation(),
+            float(sum(terms.values())),
+            terminated,
+            truncated,
+            self._info(outcome, terms),
+        )
+
+    def render(self) -> np.ndarray | None:
+        return self._frame.copy() if self.render_mode == "rgb_array" else None
+
+    # ------------------------------------------------------------------------------ one interval
+    def _drive_interval(self) -> dict[str, Any]:
+        """Drive one interval with the ACC and the driver; the observer sees every check and release."""
+        world, driver, rng = self.world, self.driver, self.np_random
+        intervened = self._driver_in_control or self._pending_takeover is not None
+        direction = self._direction if intervened else None
+        revealed, revealed_zone = math.nan, None
+        min_gap_acc, speed_sum = math.inf, 0.0
+        for _ in range(self._physics_per_interval):
+            if (
+                not self._driver_in_control
+                and self._pending_takeover is None
+                and world.time >= self._next_check - 1e-9
+            ):
+                self._next_check += driver.config.check_interval
+                gap = world.time_gap
+                decision = driver.decide(gap, rng)
+                self.observer.observe_action(gap, decision)  # a quiet check is evidence too
+                if decision != NONE:
+                    intervened, direction = True, decision
+                    self._direction = decision
+                    self._pending_takeover = world.time + driver.config.reaction_time
+            if self._pending_takeover is not None and world.time >= self._pending_takeover - 1e-9:
+                self._pending_takeover = None
+                self._driver_in_control = True
+                self._release_at = driver.sample_release_gap(rng)
+                self._taken_at = world.time
+            if self._driver_in_control:
+                gap = world.time_gap
+                if abs(gap - self._release_at) <= driver.config.release_band:
+                    self._driver_in_control = False
+                    revealed, revealed_zone = gap, world.zone
+                    self.observer.observe_release(gap)
+                    self._next_check = world.time + driver.config.check_interval
+                elif world.time - self._taken_at > driver.config.max_intervention:
+                    self._driver_in_control = False  # gives up without a clear preference: no evidence
+                    self._next_check = world.time + driver.config.check_interval
+            if self._driver_in_control:
+                accel = _DRIVER_CONTROL.acceleration(
+                    world.distance, world.ego_speed, world.lead_speed, self._release_at
+                )
+            else:
+                accel = self.acc.acceleration(self.acc_env)
+                min_gap_acc = min(min_gap_acc, world.time_gap)
+            world.step(accel)
+            speed_sum += world.ego_speed
+            if world.collided:
+                break
+        return {
+            "intervened": intervened,
+            "direction": direction,
+            "revealed_gap": revealed,
+            "revealed_zone": revealed_zone
+            if revealed_zone is not None
+            else (world.zone if intervened else None),
+            "collision": world.collided,
+            "mean_speed": speed_sum / self._physics_per_interval,
+            "min_gap_acc": min_gap_acc,
+        }
+
+    def _reward_terms(self, outcome: dict[str, Any]) -> dict[str, float]:
+        r = self.config.reward
+        disagreement = 0.0
+        if outcome["intervened"] and outcome["revealed_zone"] in (Zone.YELLOW, Zone.GREEN):
+            reference = (
+                outcome["revealed_gap"] if math.isfinite(outcome["revealed_gap"]) else self.world.time_gap
+            )
+            disagreement = -r.disagreement * abs(self.set_gap - reference)
+        raw = {
+            "collision": -r.collision if outcome["collision"] else 0.0,
+            "disagreement": disagreement,
+            "accepted": 0.0 if outcome["intervened"] else r.accepted,
+            "speed": r.speed * outcome["mean_speed"],
+            "alive": r.alive,
+        }
+        return {name: r.scale * value for name, value in raw.items()}
+
+    # ------------------------------------------------------------------------------ views
+    def observation(self) -> dict[str, np.ndarray]:
+        obs = {
+            "image": self._frame.copy(),
+            "set_gap": np.array([self.set_gap], np.float32),
+            "speed": np.array([self.world.ego_speed], np.float32),
+        }
+        if self.config.use_belief:
+            obs["belief"] = self.belief.summary()
+        return obs
+
+    def _info(self, outcome: dict[str, Any] | None, terms: dict[str, float] | None = None) -> dict[str, Any]:
+        outcome = outcome or {}
+        intervened = bool(outcome.get("intervened", False))
+        direction = outcome.get("direction")
+        return {
+            "set_gap": self.set_gap,
+            "intervened": intervened,
+            "direction": {None: None, 1: "brake", 2: "accelerate"}[direction],
+            "revealed_gap": outcome.get("revealed_gap", math.nan),
+            "success": not intervened,
+            "collision": bool(outcome.get("collision", False)),
+            "gap": self.world.time_gap,
+            "zone": self.world.zone.label,
+            "min_gap_acc": outcome.get("min_gap_acc", math.inf),
+            "belief_mean": self.belief.mean,
+            "belief_std": self.belief.std,
+            "preferred_gap": self.driver.preferred_gap,  # the truth, for the oracle baseline and tests only
+            "reward_terms": terms or {},
+        }

@@ -1,0 +1,187 @@
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import dqn_btom  # noqa: F401  (registers the envs)
+from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, OracleAssistant
+from dqn_btom.envs import ACCA_ID, ACCAEnv
+from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP
+
+PASSIVE = {"name": "passive", "preferred_gap": 3.0, "tolerance": 100.0}  # never intervenes
+
+
+@pytest.mark.parametrize("config", [{}, {"use_belief": True, "driver": "aggressive"}])
+def test_registered_env_passes_gymnasiums_checker(config):
+    check_env(gym.make(ACCA_ID, config=config).unwrapped, skip_render_check=True)
+
+
+def test_observation_holds_image_set_gap_speed_and_optionally_the_belief():
+    plain, informed = ACCAEnv(), ACCAEnv({"use_belief": True})
+    assert set(plain.reset(seed=0)[0]) == {"image", "set_gap", "speed"}
+    obs, info = informed.reset(seed=0)
+    assert set(obs) == {"image", "set_gap", "speed", "belief"}
+    assert obs["image"].shape == (72, 128, 3) and obs["set_gap"][0] == pytest.approx(5.0)
+    assert obs["belief"][0] == pytest.approx(info["belief_mean"])
+
+
+def test_actions_change_the_set_gap_by_the_step():
+    env = ACCAEnv({"driver": PASSIVE})
+    env.reset(seed=0)
+    assert env.step(INCREASE)[4]["set_gap"] == pytest.approx(5.2)
+    assert env.step(DECREASE)[4]["set_gap"] == pytest.approx(5.0)
+    assert env.step(KEEP)[4]["set_gap"] == pytest.approx(5.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    start=st.integers(0, 29).map(lambda k: round(1.2 + 0.2 * k, 1)),
+    actions=st.lists(st.sampled_from([INCREASE, DECREASE, KEEP]), min_size=1, max_size=40),
+)
+def test_no_action_sequence_leaves_the_safe_range_and_the_acc_keeps_out_of_red(start, actions):
+    env = ACCAEnv({"driver": PASSIVE, "initial_set_gap": start, "interval": 3.0, "max_steps": 10})
+    _, info = env.reset(seed=0)
+    for action in actions:
+        _, _, terminated, truncated, info = env.step(action)
+        assert env.config.gap_floor <= info["set_gap"] <= env.config.gap_max
+        assert info["min_gap_acc"] >= env.config.acc.world.zones.red  # the ACC in control never enters red
+        assert not terminated
+        if truncated:
+            env.reset()
+
+
+def test_an_intervention_is_reported_with_its_direction_and_revealed_gap():
+    env = ACCAEnv({"driver": "aggressive"})
+    env.reset(seed=0)
+    infos = [env.step(KEEP)[4] for _ in range(4)]
+    assert not infos[0]["success"] and infos[0]["intervened"] and infos[0]["direction"] == "accelerate"
+    revealed = [i["revealed_gap"] for i in infos if math.isfinite(i["revealed_gap"])]
+    assert revealed and all(abs(r - env.driver.preferred_gap) < 0.4 for r in revealed)
+
+
+def test_reward_is_the_sum_of_named_eq4_terms():
+    env = ACCAEnv({"driver": "aggressive", "reward": {"disagreement": 2.0, "scale": 0.5}})
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(KEEP)
+    terms = info["reward_terms"]
+    assert set(terms) == {"collision", "disagreement", "accepted", "speed", "alive"}
+    assert reward == pytest.approx(sum(terms.values()))
+    assert terms["accepted"] == 0.0 and terms["disagreement"] <= 0.0 and terms["alive"] == pytest.approx(0.05)
+    quiet = ACCAEnv({"driver": PASSIVE})
+    quiet.reset(seed=0)
+    _, _, _, _, info = quiet.step(KEEP)
+    assert (
+        info["success"]
+        and info["reward_terms"]["accepted"] == 10.0
+        and info["reward_terms"]["disagreement"] == 0.0
+    )
+
+
+def test_set_gap_and_belief_persist_across_episodes_until_a_seeded_reset():
+    env = ACCAEnv({"driver": "aggressive", "max_steps": 3})
+    env.reset(seed=0)
+    for _ in range(3):
+        _, _, _, truncated, info = env.step(DECREASE)
+    assert truncated and info["set_gap"] == pytest.approx(4.4)
+    obs, info = env.reset()
+    assert obs["set_gap"][0] == pytest.approx(4.4) and info["belief_std"] < 1.0
+    obs, info = env.reset(seed=1)
+    assert obs["set_gap"][0] == pytest.approx(5.0) and info["belief_std"] > 1.5
+    fresh = ACCAEnv({"driver": "aggressive", "max_steps": 1, "persist_set_gap": False})
+    fresh.reset(seed=0)
+    fresh.step(DECREASE)
+    assert fresh.reset()[0]["set_gap"][0] == pytest.approx(5.0)
+
+
+def test_the_acca_can_drive_a_trained_acc_checkpoint(tmp_path):
+    from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, train
+    from dqn_btom.envs import ACCEnv
+
+    train(
+        ACCEnv,
+        DQNConfig(batch_size=4, learning_starts=20, network=NetworkConfig(width=8)),
+        TrainConfig(total_timesteps=40, eval_episodes=1, threads=1),
+        tmp_path,
+    )
+    env = ACCAEnv(
+        {
+            "acc_checkpoint": str(tmp_path / "checkpoints" / "last.pt"),
+            "interval": 4.0,
+            "max_steps": 2,
+            "driver": PASSIVE,
+        }
+    )
+    env.reset(seed=0)
+    chosen = []
+    original = env.acc.agent.act
+    env.acc.agent.act = lambda obs, eval_mode=False: chosen.append(original(obs, eval_mode)) or chosen[-1]
+    start = env.world.time
+    env.step(KEEP)
+    driven = env.world.time - start  # 4 s, or less if the barely trained ACC ran into the lead
+    assert len(chosen) == math.ceil(round(driven / 1.0, 6))  # one ACC decision per second driven
+    assert len(chosen) >= 1
+    with pytest.raises(ValueError, match="does not fit this ACC env"):
+        ACCAEnv({"acc_checkpoint": str(tmp_path / "checkpoints" / "last.pt"), "acc": {"frame_stack": 2}})
+
+
+@pytest.mark.parametrize(
+    ("config", "error"),
+    [
+        ({"driver": "reckless"}, "unknown driver 'reckless'; valid: aggressive, conservative"),
+        ({"driver": {"tolerance": 0.0}}, "tolerance must be > 0"),
+        ({"gap_floor": 0.8}, "inside the red zone"),
+        ({"gap_floor": 7.5, "gap_max": 7.0}, "above acca.gap_max"),
+        ({"initial_set_gap": 9.0}, "initial_set_gap must lie in"),
+        ({"interval": 0.07}, "multiple of dt"),
+        ({"reward": {"accepted": -1.0}}, "must be >= 0"),
+        ({"acc_checkpoint": "/nonexistent.pt"}, "does not exist"),
+        ({"intervall": 3}, "unknown key"),
+    ],
+)
+def test_bad_config_fails_at_construction(config, error):
+    with pytest.raises((ValueError, TypeError, FileNotFoundError), match=error):
+        ACCAEnv(config)
+
+
+# --------------------------------------------------------------------------- evidence: calibration
+SEEDS, WARMUP, MEASURED = range(4), 30, 50
+
+
+def success_rate(driver: str, weather: str, assistant: str) -> float:
+    successes = []
+    for seed in SEEDS:
+        env = ACCAEnv({"driver": driver, "acc": {"world": {"weather": weather}}})
+        c = env.config
+        policy = {
+            "fixed": FixedGapAssistant(),
+            "oracle": OracleAssistant(c.gap_floor, c.gap_max, c.gap_step),
+            "belief_greedy": BeliefGreedyAssistant(c.gap_floor, c.gap_max, c.gap_step),
+        }[assistant]
+        obs, info = env.reset(seed=seed)
+        for step in range(WARMUP + MEASURED):
+            obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+            if step >= WARMUP:
+                successes.append(info["success"])
+            if terminated or truncated:
+                obs, info = env.reset()
+    return float(np.mean(successes))
+
+
+@pytest.mark.parametrize("weather", ["clear_noon", "wet_sunset"])
+@pytest.mark.parametrize("driver", ["aggressive", "conservative"])
+def test_presets_are_calibrated_and_belief_greedy_is_the_bar(driver, weather):
+    oracle = success_rate(driver, weather, "oracle")
+    fixed = success_rate(driver, weather, "fixed")
+    greedy = success_rate(driver, weather, "belief_greedy")
+    print(
+        f"{driver} / {weather}: success fixed 5 s {fixed:.1%}, oracle {oracle:.1%}, "
+        f"belief-greedy {greedy:.1%}"
+    )
+    assert oracle >= 0.90
+    if driver == "aggressive":
+        assert fixed < 0.30
+    assert greedy >= 0.95 * oracle
