@@ -60,14 +60,15 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
         options = typing.get_args(hint)
         if value is None and type(None) in options:
             return None
-        for option in options:  # an already-built value (a dataclass, say) is taken as it is
-            if (
-                isinstance(option, type)
-                and option not in (float, int, bool, str)
-                and isinstance(value, option)
-            ):
+        errors = []
+        for option in (o for o in options if o is not type(None)):  # the first that fits, in order
+            if dataclasses.is_dataclass(option) and isinstance(value, option):
                 return value
-        return _coerce(value, next(o for o in options if o is not type(None)), where)
+            try:
+                return _coerce(value, option, where)
+            except TypeError as error:
+                errors.append(error)
+        raise errors[0]
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
             raise TypeError(f"{where}: expected a list, got {type(value).__name__} {value!r}")

@@ -103,6 +103,7 @@ class Trainer:
             seed=config.seed,
         )
         self.on_episode = on_episode
+        self.on_step: Callable[[dict[str, Any]], None] | None = None  # called with every step's info
         self.global_step = 0
         self.episodes = 0
         self.evaluations: list[dict[str, float]] = []
@@ -179,6 +180,8 @@ class Trainer:
             self.buffer.add(action, float(reward), next_obs, terminated)
             episode_return += float(reward)
             episode_length += 1
+            if self.on_step is not None:
+                self.on_step(info)
             if self.global_step > d.learning_starts and self.global_step % d.train_freq == 0:
                 for _ in range(d.gradient_steps):
                     metrics = self.agent.update(self.buffer.sample(d.batch_size))

@@ -264,7 +264,7 @@ class ACCAEnv(gym.Env):
         intervened = self._driver_in_control or self._pending_takeover is not None
         direction = self._direction if intervened else None
         revealed, revealed_zone = math.nan, None
-        min_gap_acc, speed_sum = math.inf, 0.0
+        min_gap_acc, speed_sum, interventions = math.inf, 0.0, 0
         for _ in range(self._physics_per_interval):
             if (
                 not self._driver_in_control
@@ -277,6 +277,7 @@ class ACCAEnv(gym.Env):
                 self.observer.observe_action(gap, decision)  # a quiet check is evidence too
                 if decision != NONE:
                     intervened, direction = True, decision
+                    interventions += 1
                     self._direction = decision
                     self._pending_takeover = world.time + driver.config.reaction_time
             if self._pending_takeover is not None and world.time >= self._pending_takeover - 1e-9:
@@ -315,6 +316,7 @@ class ACCAEnv(gym.Env):
             "collision": world.collided,
             "mean_speed": speed_sum / self._physics_per_interval,
             "min_gap_acc": min_gap_acc,
+            "interventions": interventions,
         }
 
     def _reward_terms(self, outcome: dict[str, Any]) -> dict[str, float]:
@@ -359,6 +361,7 @@ class ACCAEnv(gym.Env):
             "gap": self.world.time_gap,
             "zone": self.world.zone.label,
             "min_gap_acc": outcome.get("min_gap_acc", math.inf),
+            "interventions": outcome.get("interventions", 0),
             "belief_mean": self.belief.mean,
             "belief_std": self.belief.std,
             "preferred_gap": self.driver.preferred_gap,  # the truth, for the oracle baseline and tests only

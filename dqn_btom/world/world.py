@@ -23,8 +23,8 @@ from dqn_btom.world.zones import Zone, ZoneBounds
 class WorldConfig:
     """Everything that defines the world: which lead, which weather, and its physics and optics."""
 
-    lead: str = "constant"
-    weather: str = "clear_noon"
+    lead: str | dict[str, Any] = "constant"  # a preset name, a YAML path or the profile's fields
+    weather: str | dict[str, Any] = "clear_noon"
     dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     zones: ZoneBounds = field(default_factory=ZoneBounds)

@@ -1,0 +1,1 @@
+"""Hydra config tree and the presets (weather, lead, driver, ...): one YAML per option."""

@@ -1,0 +1,2 @@
+backbone: mlp
+mlp_layers: [256, 256]

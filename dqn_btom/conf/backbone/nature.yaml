@@ -1,0 +1,2 @@
+backbone: nature
+hidden: 256

@@ -1,0 +1,32 @@
+# dqn-btom-train / dqn-btom-eval: one run per config. Pick one option per group, override any key.
+defaults:
+  - schema   # the structured schema (dqn_btom/config.py) first: everything below is checked against it
+  - agent: acc
+  - weather: clear_noon
+  - lead: constant
+  - driver: conservative
+  - backbone: xception_lite
+  - experiment: paper
+  - _self_
+  - override hydra/job_logging: disabled
+  - override hydra/hydra_logging: disabled
+
+seed: 0
+progress: true   # a tqdm bar, shown only when stdout is a terminal
+resume: false    # continue this run folder's last checkpoint
+threads: 2       # torch threads
+checkpoint: null # dqn-btom-eval: the checkpoint to evaluate
+episodes: 20     # dqn-btom-eval: greedy episodes
+
+hydra:
+  output_subdir: null   # we write the resolved config ourselves, after it validated
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [progress, resume, threads]
+  run:
+    dir: runs/${agent.name}/${experiment.name}/${now:%Y%m%d-%H%M%S}
+  sweep:
+    dir: runs/multirun/${experiment.name}-${now:%Y%m%d-%H%M%S}
+    subdir: ${hydra:job.override_dirname}

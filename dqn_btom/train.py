@@ -1,0 +1,215 @@
+"""``dqn-btom-train`` and ``dqn-btom-eval``: Hydra-configured runs of the ACC, the ACCA or any Gym env.
+
+A run folder (Hydra's output directory; in a sweep, named by the run's overrides) holds
+``config.yaml`` (the resolved config and the overrides that made it), ``tensorboard/``,
+``checkpoints/`` and ``metrics.json`` (the final greedy evaluation). Everything is validated before
+anything is written: a bad key, type, group option or value fails in one line and leaves no folder.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import yaml
+from hydra import compose, initialize_config_module
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from torch.utils.tensorboard import SummaryWriter
+
+from dqn_btom import config as schema
+from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
+from dqn_btom.evaluate import evaluate_policy
+
+_GROUPS = ("agent", "weather", "lead", "driver", "backbone", "experiment")
+
+
+# ------------------------------------------------------------------------------ validation first
+def _json(metrics: dict[str, Any]) -> str:
+    """Strict JSON: undefined values (no successful interval, say) become null, not NaN."""
+    clean = {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in metrics.items()}
+    return json.dumps(clean, indent=2)
+
+
+def _one_line(error: BaseException) -> str:
+    """The gist of a Hydra, OmegaConf or validation error on one line."""
+    text = str(error)
+    if error.__cause__ is not None and str(error.__cause__):
+        text = f"{text}: {error.__cause__}"
+    text = " ".join(text.split())
+    for noise in (" full_key:", " Set the environment variable", " Config search path:"):
+        text = text.split(noise)[0]
+    return text[:400]
+
+
+def _sweep_combinations(overrides: Sequence[str]) -> list[list[str]]:
+    """Every combination of a basic sweep's comma-separated values (the first 64)."""
+    choices = []
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if sep and "," in value and not value.startswith(("[", "{", "'", '"')):
+            choices.append([f"{key}={v}" for v in value.split(",")])
+        else:
+            choices.append([item])
+    return [list(combo) for combo in itertools.islice(itertools.product(*choices), 64)]
+
+
+def validate(overrides: Sequence[str], prog: str) -> None:
+    """Compose and build every run the command line asks for; exit 2 with one line on the first error."""
+    task = [o for o in overrides if not o.startswith("-")]
+    try:
+        with initialize_config_module("dqn_btom.conf", version_base="1.3"):
+            for combo in _sweep_combinations(task):
+                cfg = compose("config", overrides=combo, return_hydra_config=True)
+                choices = dict(cfg.hydra.runtime.choices)
+                schema.build_plan(cfg, choices)
+    except Exception as error:  # noqa: BLE001  (any composition or validation error: one line, exit 2)
+        print(f"{prog}: error: {_one_line(error)}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+# ------------------------------------------------------------------------------ training
+def _run_dir() -> Path:
+    return Path(HydraConfig.get().runtime.output_dir)
+
+
+def _choices() -> dict[str, str]:
+    return dict(HydraConfig.get().runtime.choices)
+
+
+def _save_config(cfg: DictConfig, run_dir: Path) -> None:
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    overrides = list(HydraConfig.get().overrides.task)
+    choices = {k: v for k, v in _choices().items() if k in _GROUPS}
+    text = yaml.safe_dump({"overrides": overrides, "choices": choices, "config": resolved}, sort_keys=False)
+    (run_dir / "config.yaml").write_text(text)
+
+
+class EpisodeCharts:
+    """Per-episode TensorBoard charts of the driving tasks, plus a camera frame every few episodes."""
+
+    def __init__(self, agent: str, frame_every: int) -> None:
+        self.agent, self.frame_every = agent, frame_every
+        self.episodes, self.steps = 0, []
+
+    def on_step(self, info: dict[str, Any]) -> None:
+        self.steps.append(info)
+
+    def on_episode(
+        self, info: dict[str, Any], writer: SummaryWriter, step: int, frame: np.ndarray | None
+    ) -> None:
+        self.episodes += 1
+        if self.agent == "acca" and self.steps:
+            writer.add_scalar("charts/success_rate", float(np.mean([i["success"] for i in self.steps])), step)
+            writer.add_scalar("charts/set_gap", float(np.mean([i["set_gap"] for i in self.steps])), step)
+            writer.add_scalar(
+                "charts/interventions", float(sum(i["interventions"] for i in self.steps)), step
+            )
+            writer.add_scalar("charts/belief_mean", float(info["belief_mean"]), step)
+        elif self.agent == "acc" and self.steps:
+            errors = [i["gap"] - i["set_gap"] for i in self.steps]
+            writer.add_scalar(
+                "charts/rms_gap_error", float(np.sqrt(np.mean(np.square(np.clip(errors, -10, 10))))), step
+            )
+        if frame is not None and self.episodes % self.frame_every == 1:
+            writer.add_image("camera/frame", frame, step, dataformats="HWC")
+        self.steps = []
+
+
+def _train(cfg: DictConfig) -> dict[str, Any]:
+    run_dir = _run_dir()
+    plan = schema.build_plan(cfg, _choices())
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _save_config(cfg, run_dir)
+    charts = EpisodeCharts(plan.agent, plan.frame_every)
+    trainer = Trainer(plan.make_env, plan.dqn, plan.train, run_dir)
+    trainer.on_step = charts.on_step
+    world = getattr(trainer.env.unwrapped, "world", None)
+    trainer.on_episode = lambda info, writer, step: charts.on_episode(
+        info,
+        writer,
+        step,
+        world.render() if world is not None else None,  # no env randomness used
+    )
+    summary = trainer.run(resume=cfg.resume)
+    metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + 20_000)
+    metrics.update({"global_step": summary["global_step"], "episodes_trained": summary["episodes"]})
+    (run_dir / "metrics.json").write_text(_json(metrics))
+    with SummaryWriter(str(run_dir / "tensorboard")) as writer:
+        hparams = {
+            "agent": plan.agent,
+            "seed": cfg.seed,
+            **{k: v for k, v in _choices().items() if k in _GROUPS},
+        }
+        scalars = {
+            f"final/{k}": v for k, v in metrics.items() if isinstance(v, (int, float)) and np.isfinite(v)
+        }
+        writer.add_hparams(hparams, scalars, run_name="hparams")
+    return metrics
+
+
+def _evaluate(agent: DQNAgent, plan: schema.Plan, episodes: int, seed: int) -> dict[str, Any]:
+    env = plan.make_env()
+    return evaluate_policy(env, lambda obs, _info: agent.act(obs, eval_mode=True), episodes, seed)
+
+
+@hydra.main(config_path="conf", config_name="config", version_base="1.3")
+def _train_main(cfg: DictConfig) -> None:
+    _train(cfg)
+
+
+def main() -> None:
+    """``dqn-btom-train``: validate every run the command asks for, then let Hydra launch them."""
+    validate(sys.argv[1:], "dqn-btom-train")
+    _train_main()
+
+
+# ------------------------------------------------------------------------------ evaluation
+def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]:
+    """Evaluate ``checkpoint=PATH`` on its run's config plus ``overrides``; returns (folder, metrics)."""
+    given = [o for o in overrides if not o.startswith("-")]
+    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
+        cfg = compose("config", overrides=given)
+        if cfg.checkpoint is None:
+            raise ValueError("checkpoint=PATH is required")
+        path = Path(cfg.checkpoint)
+        saved = path.parent.parent / "config.yaml"
+        if not saved.is_file():
+            raise ValueError(f"{saved} not found: dqn-btom-eval needs the checkpoint's run folder")
+        recorded = yaml.safe_load(saved.read_text())["overrides"]
+        mine = [o for o in given if not o.startswith(("checkpoint=", "episodes="))]
+        run_cfg = compose("config", overrides=[*recorded, *mine], return_hydra_config=True)
+    plan = schema.build_plan(run_cfg, dict(run_cfg.hydra.runtime.choices))
+    state = checkpoint.load(path, required=("agent",))
+    env = plan.make_env()
+    agent = DQNAgent(env.observation_space, env.action_space, plan.dqn, total_timesteps=1)
+    try:
+        agent.online.load_state_dict(state["agent"]["online"])
+    except RuntimeError:
+        raise ValueError(f"checkpoint {path} does not fit the env of its run config with {mine}") from None
+    metrics = _evaluate(agent, plan, cfg.episodes, cfg.seed + 30_000)
+    metrics.update({"checkpoint": str(path), "overrides": mine})
+    out = path.parent.parent / ("eval-" + ("_".join(mine).replace("/", "-") or "default"))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(_json(metrics))
+    return out, metrics
+
+
+def eval_main() -> None:
+    """``dqn-btom-eval checkpoint=PATH episodes=N [overrides]``: greedy evaluation into metrics.json."""
+    try:
+        out, metrics = evaluate_checkpoint(sys.argv[1:])
+    except Exception as error:  # noqa: BLE001  (one line, exit 2)
+        print(f"dqn-btom-eval: error: {_one_line(error)}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(_json({"out": str(out), **metrics}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,174 @@
+"""End-to-end runs of dqn-btom-train / dqn-btom-eval through Hydra, in subprocesses (quick preset)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+QUICK = ["experiment=quick", "progress=false", "threads=1"]
+
+
+def run(cwd: Path, *args: str, entry: str = "main", check: bool = True) -> subprocess.CompletedProcess:
+    """Run dqn-btom-train (``main``) or dqn-btom-eval (``eval_main``) as a user would, in ``cwd``."""
+    command = [sys.executable, "-c", f"from dqn_btom.train import {entry}; {entry}()", *args]
+    result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=600)
+    if check:
+        assert result.returncode == 0, result.stderr[-2000:]
+    return result
+
+
+def only_run_dir(tmp_path: Path, agent: str) -> Path:
+    (path,) = (tmp_path / "runs" / agent / "quick").iterdir()
+    return path
+
+
+def scalars(run_dir: Path, key: str) -> list[tuple[int, float]]:
+    events = EventAccumulator(str(run_dir / "tensorboard"))
+    events.Reload()
+    return [(e.step, e.value) for e in events.Scalars(key)]
+
+
+def test_an_acc_run_writes_config_tensorboard_checkpoints_and_metrics(tmp_path):
+    run(tmp_path, "agent=acc", *QUICK)
+    run_dir = only_run_dir(tmp_path, "acc")
+    assert {"config.yaml", "tensorboard", "checkpoints", "metrics.json"} <= {
+        p.name for p in run_dir.iterdir()
+    }
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert {"mean_return", "collision_rate", "rms_gap_error", "time_in_green", "time_in_red"} <= set(metrics)
+    assert sum(metrics[f"time_in_{z}"] for z in ("red", "yellow", "green", "free")) == pytest.approx(1.0)
+    events = EventAccumulator(str(run_dir / "tensorboard"), size_guidance={"images": 0})
+    events.Reload()
+    assert {"losses/td_loss", "charts/episodic_return", "charts/epsilon", "charts/SPS"} <= set(
+        events.Tags()["scalars"]
+    )
+    assert "camera/frame" in events.Tags()["images"]
+
+
+def test_an_acca_run_names_its_acc_and_logs_the_assistants_charts(tmp_path):
+    run(tmp_path, "agent=acca", "driver=aggressive", *QUICK)
+    run_dir = only_run_dir(tmp_path, "acca")
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    table1 = {"success_rate", "mean_gap_success", "fail_rate", "mean_gap_failure", "gap_difference"}
+    assert table1 | {"interventions_per_minute"} <= set(metrics)
+    assert metrics["success_rate"] + metrics["fail_rate"] == pytest.approx(1.0)
+    keys = set(EventAccumulator(str(run_dir / "tensorboard")).Reload().Tags()["scalars"])
+    assert {"charts/success_rate", "charts/set_gap", "charts/interventions"} <= keys
+    # the trained ACC of another run drives this one, and dqn-btom-eval re-runs it in another weather
+    (tmp_path / "acc").mkdir()
+    run(tmp_path / "acc", "agent=acc", *QUICK)
+    acc_ckpt = only_run_dir(tmp_path / "acc", "acc") / "checkpoints" / "last.pt"
+    run(tmp_path / "acc", "agent=acca", f"agent.acc_checkpoint={acc_ckpt}", *QUICK)
+    evaluated = run(
+        tmp_path,
+        f"checkpoint={run_dir / 'checkpoints' / 'last.pt'}",
+        "episodes=2",
+        "weather=wet_sunset",
+        entry="eval_main",
+    )
+    result = json.loads(evaluated.stdout)
+    assert result["episodes"] == 2 and result["overrides"] == ["weather=wet_sunset"]
+    assert Path(result["out"], "metrics.json").is_file()
+
+
+def test_the_same_command_twice_gives_identical_metrics(tmp_path):
+    first, second = tmp_path / "a", tmp_path / "b"
+    first.mkdir()
+    second.mkdir()
+    run(first, "agent=acca", "seed=3", *QUICK)
+    run(second, "agent=acca", "seed=3", *QUICK)
+    assert (only_run_dir(first, "acca") / "metrics.json").read_text() == (
+        only_run_dir(second, "acca") / "metrics.json"
+    ).read_text()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["weather=monsoon"], "Could not find 'weather/monsoon' Available options in 'weather': clear_night"),
+        (["agent.dqn.gama=0.9"], "Could not override 'agent.dqn.gama'"),
+        (["agent.dqn.gamma=abc"], "could not be converted to Float"),
+        (["agent.dqn.gamma=1.5"], "dqn.gamma must lie in [0, 1]"),
+        (["driver.tolerance=0"], "tolerance must be > 0"),
+        (["agent=acca", "+agent.env.gap_floor=0.5"], "inside the red zone"),
+    ],
+)
+def test_bad_config_fails_in_one_line_and_writes_nothing(tmp_path, args, message):
+    result = run(tmp_path, *args, *QUICK, check=False)
+    assert result.returncode == 2
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("launcher", ["basic", "joblib"])
+def test_a_multirun_sweep_names_each_run_by_its_overrides(tmp_path, launcher):
+    extra = ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"] if launcher == "joblib" else []
+    run(
+        tmp_path,
+        "-m",
+        "agent=acca",
+        "driver=aggressive,conservative",
+        "weather=clear_noon,wet_sunset",
+        "seed=0,1",
+        *QUICK,
+        *extra,
+    )
+    (sweep,) = (tmp_path / "runs" / "multirun").iterdir()
+    runs = sorted(p.name for p in sweep.iterdir() if p.is_dir())
+    assert len(runs) == 8
+    assert "agent=acca,driver=aggressive,experiment=quick,seed=0,weather=clear_noon" in runs
+    for name in runs:
+        assert json.loads((sweep / name / "metrics.json").read_text())["success_rate"] >= 0.0
+
+
+@pytest.mark.slow
+def test_a_killed_run_resumes_from_its_last_checkpoint(tmp_path):
+    run_dir = tmp_path / "run"
+    args = [
+        "agent=acca",
+        "experiment=quick",
+        "experiment.episodes=60",
+        "experiment.checkpoint_interval=12",
+        "progress=false",
+        "threads=1",
+        f"hydra.run.dir={run_dir}",
+    ]
+    code = "from dqn_btom.train import main; main()"
+    process = subprocess.Popen(
+        [sys.executable, "-c", code, *args],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    last = run_dir / "checkpoints" / "last.pt"
+    deadline = time.time() + 300
+    while (
+        not (last.exists() and last.stat().st_mtime > 0 and _written_steps(last) >= 60)
+        and time.time() < deadline
+    ):
+        time.sleep(0.2)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert not (run_dir / "metrics.json").exists(), "the run finished before it could be killed"
+    run(tmp_path, *args, "resume=true")
+    summary = json.loads((run_dir / "train_summary.json").read_text())
+    assert summary["global_step"] == 60 * 6 and summary["episodes"] == 60
+    assert json.loads((run_dir / "metrics.json").read_text())["episodes"] == 2
+    episodes = scalars(run_dir, "charts/episodic_length")
+    assert [step for step, _ in episodes] == [6 * (k + 1) for k in range(60)]  # continuous, no gap, no repeat
+
+
+def _written_steps(path: Path) -> int:
+    from dqn_btom.dqn import checkpoint
+
+    try:
+        return int(checkpoint.load(path)["global_step"])
+    except (ValueError, FileNotFoundError):
+        return 0
