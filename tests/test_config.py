@@ -1,0 +1,63 @@
+import dataclasses
+
+import pytest
+from hydra import compose, initialize_config_module
+
+from dqn_btom import config
+from dqn_btom.dqn import DQNConfig
+from dqn_btom.envs import ACCAConfig, ACCConfig
+
+
+def plan(*overrides: str) -> config.Plan:
+    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
+        cfg = compose("config", overrides=list(overrides), return_hydra_config=True)
+    return config.build_plan(cfg, dict(cfg.hydra.runtime.choices))
+
+
+def test_the_paper_preset_is_100_episodes_of_15_steps_from_a_5_s_gap():
+    acc = plan("agent=acc")
+    assert isinstance(acc.env_config, ACCConfig)
+    assert acc.train.total_timesteps == 100 * 15 and acc.env_config.max_steps == 15
+    assert acc.env_config.time_limit == 30.0
+    assert (
+        acc.env_config.world.lead["initial_speed"] == 8.0
+        and acc.env_config.world.lead["initial_distance"] == 15.0
+    )
+    acca = plan("agent=acca")
+    assert isinstance(acca.env_config, ACCAConfig) and acca.env_config.initial_set_gap == 5.0
+
+
+def test_groups_reach_the_dataclasses():
+    p = plan(
+        "agent=acca", "driver=aggressive", "weather=wet_sunset", "backbone=nature", "agent.dqn.gamma=0.9"
+    )
+    assert p.env_config.driver.name == "aggressive" and p.env_config.driver.preferred_gap == 0.9
+    assert p.env_config.acc.world.weather["name"] == "wet_sunset"
+    assert p.dqn.network.backbone == "nature" and p.dqn.gamma == 0.9
+    assert p.dqn.learning_starts == 200  # from the experiment
+
+
+def test_the_schema_mirrors_the_learners_config_so_they_cannot_drift():
+    schema = {f.name for f in dataclasses.fields(config.DQNSchema)}
+    assert schema == {f.name for f in dataclasses.fields(DQNConfig)} - {
+        "network",
+        "learning_starts",
+        "buffer_size",
+    }
+
+
+def test_a_gym_env_id_trains_with_the_mlp():
+    p = plan("agent=gym", "agent.env_id=CartPole-v1", "backbone=mlp", "experiment.total_timesteps=5000")
+    assert p.env_config is None and p.train.total_timesteps == 5000
+    assert p.make_env().spec.id == "CartPole-v1"
+    with pytest.raises(ValueError, match="not a registered Gymnasium env"):
+        plan("agent=gym", "agent.env_id=NoSuchEnv-v9")
+
+
+@pytest.mark.parametrize(
+    ("launcher", "key", "value"), [("slurm", "cpus_per_task", 2), ("local", "n_jobs", 2)]
+)
+def test_the_launchers_are_configured(launcher, key, value):
+    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
+        cfg = compose("config", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True)
+    assert cfg.hydra.launcher[key] == value
