@@ -37,7 +37,8 @@ tensorboard: $(STAMP)
 
 reproduce: $(STAMP)
 	@echo "make reproduce: the reproduction pipeline (Figure 4, Figure 5, Table 1) is not there yet." >&2
-	@echo "It needs the DQN, the ACCA and the Hydra entry points first; no placeholder results are written." >&2
+	@echo "Its pieces exist (dqn-btom-train, dqn-btom-eval, the ACC and ACCA envs); the pipeline that trains" >&2
+	@echo "the grid and writes results/ does not, and no placeholder results are written." >&2
 	@exit 1
 
 clean:

@@ -111,10 +111,13 @@ class Trainer:
 
     # ------------------------------------------------------------------------------ state
     def _state(self) -> dict[str, Any]:
+        env = self.env.unwrapped
         return {
             "agent": self.agent.state_dict(),
             "replay": self.buffer.state_dict() if self.config.save_replay else None,
-            "env_rng": self.env.unwrapped.np_random.bit_generator.state,
+            "env_rng": env.np_random.bit_generator.state,
+            # an env that carries state across episodes (the ACCA's set gap and belief) hands it over
+            "env_state": env.state_dict() if hasattr(env, "state_dict") else None,
             "torch_rng": torch.get_rng_state(),
             "global_step": self.global_step,
             "episodes": self.episodes,
@@ -146,6 +149,8 @@ class Trainer:
         self.buffer.load_state_dict(state["replay"])
         self.env.reset(seed=self.config.seed)  # creates the env's generator, then set it as it was
         self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
+        if state.get("env_state") is not None:
+            self.env.unwrapped.load_state_dict(state["env_state"])
         torch.set_rng_state(state["torch_rng"])
         self.global_step, self.episodes = int(state["global_step"]), int(state["episodes"])
         self.evaluations = list(state["evaluations"])

@@ -336,6 +336,15 @@ class ACCAEnv(gym.Env):
         }
         return {name: r.scale * value for name, value in raw.items()}
 
+    # ------------------------------------------------------------------------------ run state
+    def state_dict(self) -> dict[str, Any]:
+        """What persists between episodes (the set gap, the belief), for an exact resume."""
+        return {"set_gap": self.set_gap, "log_belief": self.belief.log_belief.copy()}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.set_gap = float(state["set_gap"])
+        self.belief.log_belief = np.asarray(state["log_belief"], np.float64).copy()
+
     # ------------------------------------------------------------------------------ views
     def observation(self) -> dict[str, np.ndarray]:
         obs = {

@@ -185,3 +185,17 @@ def test_presets_are_calibrated_and_belief_greedy_is_the_bar(driver, weather):
     if driver == "aggressive":
         assert fixed < 0.30
     assert greedy >= 0.95 * oracle
+
+
+def test_the_run_state_round_trips_for_an_exact_resume():
+    env = ACCAEnv({"driver": "aggressive", "max_steps": 2})
+    env.reset(seed=0)
+    for _ in range(2):
+        env.step(DECREASE)
+    state = env.state_dict()
+    other = ACCAEnv({"driver": "aggressive", "max_steps": 2})
+    other.reset(seed=5)
+    other.load_state_dict(state)
+    obs, info = other.reset()
+    assert obs["set_gap"][0] == pytest.approx(4.6)
+    assert info["belief_mean"] == pytest.approx(env.belief.mean) and info["belief_std"] < 1.0
