@@ -21,11 +21,16 @@ Policy = Callable[[Any, dict[str, Any]], int]
 
 
 def evaluate_policy(env: gym.Env, act: Policy, episodes: int, seed: int) -> dict[str, Any]:
-    """Run ``episodes`` episodes (seeded ``seed``, ``seed + 1``, ...) and compute the env's metrics."""
+    """Run ``episodes`` episodes and compute the env's metrics.
+
+    Only the first reset is seeded: the episodes after it continue one run, so an env whose state
+    persists across episodes (the ACCA's set gap and belief, as in a car that keeps its driver) is
+    evaluated the way it is used, from its initial set gap on.
+    """
     base = env.unwrapped
     returns, steps = [], []
     for episode in range(episodes):
-        obs, info = env.reset(seed=seed + episode)
+        obs, info = env.reset(seed=seed) if episode == 0 else env.reset()
         total, done = 0.0, False
         while not done:
             obs, reward, terminated, truncated, info = env.step(act(obs, info))

@@ -26,7 +26,7 @@ hydra:
       override_dirname:
         exclude_keys: [progress, resume, threads]
   run:
-    dir: runs/${agent.name}/${experiment.name}/${now:%Y%m%d-%H%M%S}
+    dir: runs/${agent.name}/${experiment.name}/${now:%Y%m%d-%H%M%S-%f}  # microseconds: two runs started together stay apart
   sweep:
     dir: runs/multirun/${experiment.name}-${now:%Y%m%d-%H%M%S}
     subdir: ${hydra:job.override_dirname}

@@ -63,10 +63,10 @@ class TrainConfig:
 
 
 def evaluate(env: gym.Env, agent: DQNAgent, episodes: int, seed: int) -> list[float]:
-    """Greedy returns over ``episodes`` episodes seeded ``seed``, ``seed + 1``, ..."""
+    """Greedy returns over ``episodes`` episodes; the first reset is seeded, the rest continue the run."""
     returns = []
     for episode in range(episodes):
-        obs, _ = env.reset(seed=seed + episode)
+        obs, _ = env.reset(seed=seed) if episode == 0 else env.reset()
         total, done = 0.0, False
         while not done:
             obs, reward, terminated, truncated, _ = env.step(agent.act(obs, eval_mode=True))
