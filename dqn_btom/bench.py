@@ -64,27 +64,37 @@ def bench_world(seconds: float) -> Iterator[Result]:
         }
 
 
+def _random_steps_rate(env: Any, seconds: float, warmup: int = 50) -> float:
+    """Env steps/s under random actions, resetting at episode ends."""
+    env.reset(seed=0)
+    env.action_space.seed(0)
+
+    def once() -> None:
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+
+    return _rate(once, seconds, warmup=warmup)
+
+
 def bench_acc_env(seconds: float) -> Iterator[Result]:
     """ACC env steps with the observation built (random actions; 20 physics steps and one render each)."""
     from dqn_btom.envs import ACCEnv
 
     for weather in ("clear_noon", "wet_sunset"):
         env = ACCEnv({"world": {"weather": weather}})
-        env.reset(seed=0)
-        env.action_space.seed(0)
-
-        def once(env: ACCEnv = env) -> None:
-            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-            if terminated or truncated:
-                env.reset()
-
         config = {
             "weather": weather,
             "size": "72x128",
             "decision_period_s": env.config.decision_period,
             "threads": 1,
         }
-        yield {"name": "acc_env_step", "value": _rate(once, seconds), "unit": "steps/s", "config": config}
+        yield {
+            "name": "acc_env_step",
+            "value": _random_steps_rate(env, seconds),
+            "unit": "steps/s",
+            "config": config,
+        }
 
 
 def _acc_space():
@@ -99,18 +109,10 @@ def bench_acca_env(seconds: float) -> Iterator[Result]:
 
     for driver in ("conservative", "aggressive"):
         env = ACCAEnv({"driver": driver, "use_belief": True})
-        env.reset(seed=0)
-        env.action_space.seed(0)
-
-        def once(env: ACCAEnv = env) -> None:
-            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-            if terminated or truncated:
-                env.reset()
-
         config = {"driver": driver, "interval_s": env.config.interval, "size": "72x128", "threads": 1}
         yield {
             "name": "acca_env_step",
-            "value": _rate(once, seconds, warmup=5),
+            "value": _random_steps_rate(env, seconds, warmup=5),
             "unit": "steps/s",
             "config": config,
         }
