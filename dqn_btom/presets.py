@@ -42,6 +42,28 @@ def load_mapping(group: str, name_or_path: str) -> dict[str, Any]:
     return data
 
 
+def load(cls: type[T], group: str, spec: Any, **overrides: Any) -> T:
+    """An instance of ``cls`` from a preset name, a YAML path, a mapping or an instance of ``cls``.
+
+    A preset's name (or file stem) becomes its ``name``; a mapping without one is ``custom``.
+    ``overrides`` replace single fields.
+    """
+    if isinstance(spec, cls):
+        if not overrides:
+            return spec
+        mapping: dict[str, Any] = {f.name: getattr(spec, f.name) for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    elif isinstance(spec, str):
+        mapping = {"name": Path(spec).stem, **load_mapping(group, spec)}
+    elif isinstance(spec, Mapping):
+        mapping = {"name": "custom", **spec}
+    else:
+        raise TypeError(
+            f"{group} must be a preset name, a mapping or a {cls.__name__}, got {type(spec).__name__}"
+        )
+    mapping.update(overrides)
+    return build(cls, mapping, f"{group} {mapping['name']!r}")
+
+
 def build(cls: type[T], mapping: Mapping[str, Any], what: str) -> T:
     """Construct dataclass ``cls`` from ``mapping``, rejecting unknown keys and wrong scalar types."""
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]

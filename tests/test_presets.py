@@ -40,3 +40,14 @@ def test_build_rejects_bad_data_with_one_line(data, error):
 def test_unknown_preset_names_the_group_and_the_choices():
     with pytest.raises(ValueError, match="unknown lead 'x'; valid: .*constant"):
         presets.load_mapping("lead", "x")
+
+
+def test_load_names_presets_and_mappings_and_applies_overrides():
+    from dqn_btom.drivers import DriverConfig
+
+    named = presets.load(DriverConfig, "driver", "aggressive", tolerance=0.3)
+    assert (named.name, named.tolerance) == ("aggressive", 0.3)
+    assert presets.load(DriverConfig, "driver", {"preferred_gap": 2.0}).name == "custom"
+    assert presets.load(DriverConfig, "driver", named) is named
+    with pytest.raises(TypeError, match="driver must be a preset name, a mapping or a DriverConfig, got int"):
+        presets.load(DriverConfig, "driver", 3)

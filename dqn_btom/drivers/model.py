@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -64,19 +63,9 @@ class DriverConfig:
 
 
 def load_driver(spec: str | Mapping[str, Any] | DriverConfig, **overrides: Any) -> DriverConfig:
-    """A driver from a preset name (``conservative``, ``aggressive``), a YAML path or a mapping."""
-    if isinstance(spec, DriverConfig):
-        mapping: dict[str, Any] = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
-    elif isinstance(spec, str):
-        mapping = {"name": Path(spec).stem, **presets.load_mapping("driver", spec)}
-    elif isinstance(spec, Mapping):
-        mapping = {"name": "custom", **spec}
-    else:
-        raise TypeError(
-            f"driver must be a preset name, a mapping or a DriverConfig, got {type(spec).__name__}"
-        )
-    mapping.update(overrides)
-    return presets.build(DriverConfig, mapping, f"driver {mapping['name']!r}")
+    """A driver from a preset name (``conservative``, ``aggressive``), a YAML path or a mapping;
+    ``overrides`` replace single fields."""
+    return presets.load(DriverConfig, "driver", spec, **overrides)
 
 
 class DriverModel:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from dqn_btom import presets
@@ -83,12 +82,4 @@ class LeadProfile:
 
 def load_lead_profile(spec: str | Mapping[str, Any] | LeadProfile) -> LeadProfile:
     """A lead profile from a preset name, a YAML path, a mapping, or an existing profile."""
-    if isinstance(spec, LeadProfile):
-        return spec
-    if isinstance(spec, str):
-        mapping = {"name": Path(spec).stem, **presets.load_mapping("lead", spec)}
-    elif isinstance(spec, Mapping):
-        mapping = {"name": "custom", **spec}
-    else:
-        raise TypeError(f"lead must be a preset name, a mapping or a LeadProfile, got {type(spec).__name__}")
-    return presets.build(LeadProfile, mapping, f"lead {mapping['name']!r}")
+    return presets.load(LeadProfile, "lead", spec)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from pathlib import Path
 from typing import Any
 
 from dqn_btom import presets
@@ -72,12 +71,4 @@ class Weather:
 
 def load_weather(spec: str | Mapping[str, Any] | Weather) -> Weather:
     """A weather from a preset name, a YAML path, a mapping, or an existing :class:`Weather`."""
-    if isinstance(spec, Weather):
-        return spec
-    if isinstance(spec, str):
-        mapping = {"name": Path(spec).stem, **presets.load_mapping("weather", spec)}
-    elif isinstance(spec, Mapping):
-        mapping = {"name": "custom", **spec}
-    else:
-        raise TypeError(f"weather must be a preset name, a mapping or a Weather, got {type(spec).__name__}")
-    return presets.build(Weather, mapping, f"weather {mapping['name']!r}")
+    return presets.load(Weather, "weather", spec)
