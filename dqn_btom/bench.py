@@ -199,7 +199,7 @@ def _dqn_btom_rate(backbone: str, precision: str, steps: int) -> float:
     train_config = TrainConfig(total_timesteps=steps, eval_episodes=1, checkpoint_interval=10**9)
     marks: list[tuple[float, int]] = []
     with tempfile.TemporaryDirectory() as run_dir:
-        hook = lambda _info, _writer, step: marks.append((time.perf_counter(), step))  # noqa: E731
+        hook = lambda _info, _writer, step, _env: marks.append((time.perf_counter(), step))  # noqa: E731
         Trainer(ACCEnv, dqn, train_config, run_dir, on_episode=hook).run()
     return _training_rate(marks)
 

@@ -71,6 +71,7 @@ def acca_metrics(steps: list[dict[str, Any]], interval: float) -> dict[str, floa
     on_failure = float(gaps[~success].mean()) if (~success).any() else math.nan
     return {
         "success_rate": float(success.mean()),
+        "mean_set_gap": float(gaps.mean()),
         "mean_gap_success": on_success,
         "fail_rate": float(1.0 - success.mean()),
         "mean_gap_failure": on_failure,

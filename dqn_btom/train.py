@@ -25,7 +25,7 @@ from torch.utils.tensorboard import SummaryWriter
 
 from dqn_btom import config as schema
 from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
-from dqn_btom.evaluate import evaluate_policy
+from dqn_btom.evaluate import acc_metrics, acca_metrics, evaluate_policy
 
 _GROUPS = ("agent", "weather", "lead", "driver", "backbone", "experiment")
 
@@ -92,7 +92,8 @@ def _save_config(cfg: DictConfig, run_dir: Path) -> None:
 
 
 class EpisodeCharts:
-    """Per-episode TensorBoard charts of the driving tasks, plus a camera frame every few episodes."""
+    """Per-episode TensorBoard charts of the driving tasks (the evaluation's own metrics, computed on
+    the training episode), plus a camera frame every few episodes."""
 
     def __init__(self, agent: str, frame_every: int) -> None:
         self.agent, self.frame_every = agent, frame_every
@@ -101,23 +102,21 @@ class EpisodeCharts:
     def on_step(self, info: dict[str, Any]) -> None:
         self.steps.append(info)
 
-    def on_episode(
-        self, info: dict[str, Any], writer: SummaryWriter, step: int, frame: np.ndarray | None
-    ) -> None:
+    def on_episode(self, info: dict[str, Any], writer: SummaryWriter, step: int, env: Any) -> None:
         self.episodes += 1
-        if self.agent == "acca" and self.steps:
-            writer.add_scalar("charts/success_rate", float(np.mean([i["success"] for i in self.steps])), step)
-            writer.add_scalar("charts/set_gap", float(np.mean([i["set_gap"] for i in self.steps])), step)
+        base = env.unwrapped
+        if self.agent == "acca":
+            m = acca_metrics(self.steps, base.config.interval)
+            writer.add_scalar("charts/success_rate", m["success_rate"], step)
+            writer.add_scalar("charts/set_gap", m["mean_set_gap"], step)
             writer.add_scalar(
                 "charts/interventions", float(sum(i["interventions"] for i in self.steps)), step
             )
             writer.add_scalar("charts/belief_mean", float(info["belief_mean"]), step)
-        elif self.agent == "acc" and self.steps:
-            errors = [i["gap"] - i["set_gap"] for i in self.steps]
-            writer.add_scalar(
-                "charts/rms_gap_error", float(np.sqrt(np.mean(np.square(np.clip(errors, -10, 10))))), step
-            )
-        if frame is not None and self.episodes % self.frame_every == 1:
+        elif self.agent == "acc":
+            writer.add_scalar("charts/rms_gap_error", acc_metrics(self.steps, 1)["rms_gap_error"], step)
+        if self.agent != "gym" and self.episodes % self.frame_every == 1:
+            frame = base.world.render()  # a fresh frame from the state: no env randomness used
             writer.add_image("camera/frame", frame, step, dataformats="HWC")
         self.steps = []
 
@@ -128,14 +127,8 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
     run_dir.mkdir(parents=True, exist_ok=True)
     _save_config(cfg, run_dir)
     charts = EpisodeCharts(plan.agent, plan.frame_every)
-    trainer = Trainer(plan.make_env, plan.dqn, plan.train, run_dir)
-    trainer.on_step = charts.on_step
-    world = getattr(trainer.env.unwrapped, "world", None)
-    trainer.on_episode = lambda info, writer, step: charts.on_episode(
-        info,
-        writer,
-        step,
-        world.render() if world is not None else None,  # no env randomness used
+    trainer = Trainer(
+        plan.make_env, plan.dqn, plan.train, run_dir, on_step=charts.on_step, on_episode=charts.on_episode
     )
     summary = trainer.run(resume=cfg.resume)
     metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + 20_000)

@@ -13,7 +13,7 @@ def test_table1_fields_from_intervals():
         for s, g, n in [(True, 1.2, 0), (True, 1.4, 0), (False, 2.6, 2), (False, 2.4, 1)]
     ]
     m = acca_metrics(steps, interval=10.0)
-    assert m["success_rate"] == 0.5 and m["fail_rate"] == 0.5
+    assert m["success_rate"] == 0.5 and m["fail_rate"] == 0.5 and m["mean_set_gap"] == pytest.approx(1.9)
     assert m["mean_gap_success"] == pytest.approx(1.3) and m["mean_gap_failure"] == pytest.approx(2.5)
     assert m["gap_difference"] == pytest.approx(1.2)
     assert m["interventions_per_minute"] == pytest.approx(3 / (40 / 60))

@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from .tensorboard_logs import scalars
+
 QUICK = ["experiment=quick", "progress=false", "threads=1"]
 
 
@@ -26,12 +28,6 @@ def run(cwd: Path, *args: str, entry: str = "main", check: bool = True) -> subpr
 def only_run_dir(tmp_path: Path, agent: str) -> Path:
     (path,) = (tmp_path / "runs" / agent / "quick").iterdir()
     return path
-
-
-def scalars(run_dir: Path, key: str) -> list[tuple[int, float]]:
-    events = EventAccumulator(str(run_dir / "tensorboard"))
-    events.Reload()
-    return [(e.step, e.value) for e in events.Scalars(key)]
 
 
 def test_an_acc_run_writes_config_tensorboard_checkpoints_and_metrics(tmp_path):

@@ -85,7 +85,8 @@ class Trainer:
         dqn: DQNConfig,
         config: TrainConfig,
         run_dir: str | Path,
-        on_episode: Callable[[dict[str, Any], SummaryWriter, int], None] | None = None,
+        on_step: Callable[[dict[str, Any]], None] | None = None,
+        on_episode: Callable[[dict[str, Any], SummaryWriter, int, gym.Env], None] | None = None,
     ) -> None:
         self.dqn, self.config, self.run_dir = dqn, config, Path(run_dir)
         torch.set_num_threads(config.threads)
@@ -102,8 +103,8 @@ class Trainer:
             gamma=dqn.gamma,
             seed=config.seed,
         )
-        self.on_episode = on_episode
-        self.on_step: Callable[[dict[str, Any]], None] | None = None  # called with every step's info
+        self.on_step = on_step  # called with every step's info
+        self.on_episode = on_episode  # called at every episode end: (last info, writer, step, env)
         self.global_step = 0
         self.episodes = 0
         self.evaluations: list[dict[str, float]] = []
@@ -203,7 +204,7 @@ class Trainer:
             writer.add_scalar("charts/epsilon", self.agent.epsilon, self.global_step)
             writer.add_scalar("charts/SPS", sps, self.global_step)
             if self.on_episode is not None:
-                self.on_episode(info, writer, self.global_step)
+                self.on_episode(info, writer, self.global_step, self.env)
             if next_eval is not None and self.global_step >= next_eval:
                 next_eval = (self.global_step // c.eval_interval + 1) * c.eval_interval
                 stop = self._evaluate(writer)

@@ -8,6 +8,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, Trainer, train
 
+from ..tensorboard_logs import scalars
 from . import chain
 
 CHAIN_DQN = DQNConfig(
@@ -21,12 +22,6 @@ CHAIN_DQN = DQNConfig(
     exploration_final=1.0,
     network=NetworkConfig(backbone="mlp", mlp_layers=(64, 64)),
 )
-
-
-def scalars(run_dir, key: str) -> list[tuple[int, float]]:
-    events = EventAccumulator(str(run_dir / "tensorboard"))
-    events.Reload()
-    return [(e.step, e.value) for e in events.Scalars(key)]
 
 
 def test_learned_q_values_match_value_iteration_within_5_percent(tmp_path):
