@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: venv test test-fast lint format bench tensorboard reproduce clean
+.PHONY: venv test test-fast lint format bench tensorboard reproduce reproduce-quick clean
 
 venv: $(STAMP)
 
@@ -35,11 +35,13 @@ bench: $(STAMP)
 tensorboard: $(STAMP)
 	$(VENV)/bin/tensorboard --logdir runs --host 127.0.0.1
 
+# The paper's grid (experiments/paper.yaml); a rerun reuses finished runs, FORCE=1 retrains them all.
 reproduce: $(STAMP)
-	@echo "make reproduce: the reproduction pipeline (Figure 4, Figure 5, Table 1) is not there yet." >&2
-	@echo "Its pieces exist (dqn-btom-train, dqn-btom-eval, the ACC and ACCA envs); the pipeline that trains" >&2
-	@echo "the grid and writes results/ does not, and no placeholder results are written." >&2
-	@exit 1
+	$(VENV)/bin/dqn-btom-reproduce --grid experiments/paper.yaml --results results $(if $(FORCE),--force)
+
+# The same pipeline on the quick preset: a couple of minutes, numbers that mean nothing.
+reproduce-quick: $(STAMP)
+	$(VENV)/bin/dqn-btom-reproduce --grid experiments/quick.yaml --results results-quick $(if $(FORCE),--force)
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache renders
+	rm -rf $(VENV) .pytest_cache .ruff_cache renders results-quick

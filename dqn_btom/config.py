@@ -90,6 +90,7 @@ class RootSchema:
     seed: int = 0
     progress: bool = True
     resume: bool = False
+    reuse: bool = False
     threads: int = 2
     checkpoint: str | None = None
     episodes: int = 20

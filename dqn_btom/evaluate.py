@@ -18,6 +18,7 @@ from dqn_btom.envs import ACCAEnv, ACCEnv
 from dqn_btom.world import Zone
 
 Policy = Callable[[Any, dict[str, Any]], int]
+EVAL_SEED_OFFSET = 20_000  # a run of seed k is evaluated from seed k + 20000: episodes it never trained on
 
 
 def evaluate_policy(env: gym.Env, act: Policy, episodes: int, seed: int) -> dict[str, Any]:

@@ -24,8 +24,9 @@ from omegaconf import DictConfig, OmegaConf
 from torch.utils.tensorboard import SummaryWriter
 
 from dqn_btom import config as schema
+from dqn_btom import runs
 from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
-from dqn_btom.evaluate import acc_metrics, acca_metrics, evaluate_policy
+from dqn_btom.evaluate import EVAL_SEED_OFFSET, acc_metrics, acca_metrics, evaluate_policy
 
 _GROUPS = ("agent", "weather", "lead", "driver", "backbone", "experiment")
 
@@ -33,8 +34,7 @@ _GROUPS = ("agent", "weather", "lead", "driver", "backbone", "experiment")
 # ------------------------------------------------------------------------------ validation first
 def _json(metrics: dict[str, Any]) -> str:
     """Strict JSON: undefined values (no successful interval, say) become null, not NaN."""
-    clean = {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in metrics.items()}
-    return json.dumps(clean, indent=2)
+    return json.dumps(runs.finite(metrics), indent=2)
 
 
 def _one_line(error: BaseException) -> str:
@@ -83,12 +83,11 @@ def _choices() -> dict[str, str]:
     return dict(HydraConfig.get().runtime.choices)
 
 
-def _save_config(cfg: DictConfig, run_dir: Path) -> None:
-    resolved = OmegaConf.to_container(cfg, resolve=True)
+def _save_config(resolved: dict[str, Any], key: str, inputs: dict[str, str], run_dir: Path) -> None:
     overrides = list(HydraConfig.get().overrides.task)
     choices = {k: v for k, v in _choices().items() if k in _GROUPS}
-    text = yaml.safe_dump({"overrides": overrides, "choices": choices, "config": resolved}, sort_keys=False)
-    (run_dir / "config.yaml").write_text(text)
+    record = {"key": key, "inputs": inputs, "overrides": overrides, "choices": choices, "config": resolved}
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(record, sort_keys=False))
 
 
 class EpisodeCharts:
@@ -124,14 +123,24 @@ class EpisodeCharts:
 def _train(cfg: DictConfig) -> dict[str, Any]:
     run_dir = _run_dir()
     plan = schema.build_plan(cfg, _choices())
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    inputs = runs.inputs_of(resolved)
+    key = runs.run_key(resolved, inputs)
+    state = runs.state_of(run_dir, key)
+    if cfg.reuse and state is runs.RunState.FINISHED:
+        print(f"{run_dir}: finished with this config, reused", flush=True)
+        return json.loads((run_dir / "metrics.json").read_text())
+    resume = cfg.resume or (cfg.reuse and state is runs.RunState.PARTIAL)
+    if not resume:
+        runs.clear(run_dir)  # a fresh run: no stale curves or checkpoints of an earlier one
     run_dir.mkdir(parents=True, exist_ok=True)
-    _save_config(cfg, run_dir)
+    _save_config(resolved, key, inputs, run_dir)
     charts = EpisodeCharts(plan.agent, plan.frame_every)
     trainer = Trainer(
         plan.make_env, plan.dqn, plan.train, run_dir, on_step=charts.on_step, on_episode=charts.on_episode
     )
-    summary = trainer.run(resume=cfg.resume)
-    metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + 20_000)
+    summary = trainer.run(resume=resume)
+    metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + EVAL_SEED_OFFSET)
     metrics.update({"global_step": summary["global_step"], "episodes_trained": summary["episodes"]})
     (run_dir / "metrics.json").write_text(_json(metrics))
     with SummaryWriter(str(run_dir / "tensorboard")) as writer:

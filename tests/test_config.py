@@ -29,11 +29,11 @@ def test_the_paper_preset_is_100_episodes_of_15_steps_from_a_5_s_gap():
 
 def test_groups_reach_the_dataclasses():
     p = plan(
-        "agent=acca", "driver=aggressive", "weather=wet_sunset", "backbone=nature", "agent.dqn.gamma=0.9"
+        "agent=acca", "driver=aggressive", "weather=wet_sunset", "backbone=nature", "agent.dqn.gamma=0.95"
     )
     assert p.env_config.driver.name == "aggressive" and p.env_config.driver.preferred_gap == 0.9
     assert p.env_config.acc.world.weather["name"] == "wet_sunset"
-    assert p.dqn.network.backbone == "nature" and p.dqn.gamma == 0.9
+    assert p.dqn.network.backbone == "nature" and p.dqn.gamma == 0.95
     assert p.dqn.learning_starts == 200  # from the experiment
 
 

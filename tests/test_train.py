@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from .tensorboard_logs import scalars
+from dqn_btom.report import scalars
 
 QUICK = ["experiment=quick", "progress=false", "threads=1"]
 
@@ -82,6 +82,19 @@ def test_the_same_command_twice_gives_identical_metrics(tmp_path):
     assert (only_run_dir(first, "acca") / "metrics.json").read_text() == (
         only_run_dir(second, "acca") / "metrics.json"
     ).read_text()
+
+
+def test_reuse_keeps_a_finished_run_and_retrains_when_the_config_changed(tmp_path):
+    run_dir = tmp_path / "run"
+    args = ["agent=acc", "experiment=quick", "progress=false", "reuse=true", f"hydra.run.dir={run_dir}"]
+    run(tmp_path, *args, "threads=1")
+    metrics = run_dir / "metrics.json"
+    first, stamp = metrics.read_text(), metrics.stat().st_mtime_ns
+    again = run(tmp_path, *args, "threads=2")  # threads change how, not what, it computes
+    assert "reused" in again.stdout and metrics.stat().st_mtime_ns == stamp
+    changed = run(tmp_path, *args, "threads=1", "seed=1")
+    assert "reused" not in changed.stdout and metrics.read_text() != first
+    assert len(list((run_dir / "tensorboard").glob("events.out.tfevents.*"))) == 1  # old curves cleared
 
 
 @pytest.mark.parametrize(

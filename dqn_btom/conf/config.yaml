@@ -14,6 +14,7 @@ defaults:
 seed: 0
 progress: true   # a tqdm bar, shown only when stdout is a terminal
 resume: false    # continue this run folder's last checkpoint
+reuse: false     # a finished run of the same config here is kept; an interrupted one resumes
 threads: 2       # torch threads
 checkpoint: null # dqn-btom-eval: the checkpoint to evaluate
 episodes: 20     # dqn-btom-eval: greedy episodes
@@ -24,7 +25,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [progress, resume, threads]
+        exclude_keys: [progress, resume, reuse, threads]
   run:
     dir: runs/${agent.name}/${experiment.name}/${now:%Y%m%d-%H%M%S-%f}  # microseconds: two runs started together stay apart
   sweep:

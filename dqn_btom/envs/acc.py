@@ -19,8 +19,10 @@ class ACCReward:
     """Weights of eq. (3)'s named terms, plus our gap-tracking term and an overall scale.
 
     r = scale * (collision * r_coll + green * r_green + yellow * r_yellow + red * r_red + speed * v^2
-    + alive - gap_tracking * |tau - tau_set|), r_coll = -1 on collision, r_green = r_yellow = +1 and
-    r_red = -1 while the lead is in that zone. ``gap_tracking = 0`` gives eq. (3) as printed.
+    + alive + gap_tracking * (gap_error_cap - min(|tau - tau_set|, gap_error_cap))), r_coll = -1 on
+    collision, r_green = r_yellow = +1 and r_red = -1 while the lead is in that zone. ``gap_tracking = 0``
+    gives eq. (3) as printed. The tracking term is a bonus that falls off linearly with the gap error,
+    never a penalty: a penalty per step would make ending the episode by a collision pay.
     """
 
     collision: float = 200.0
@@ -30,7 +32,7 @@ class ACCReward:
     speed: float = 0.2
     alive: float = 0.1
     gap_tracking: float = 0.0
-    gap_error_cap: float = 10.0
+    gap_error_cap: float = 2.0
     scale: float = 1.0
 
     def __post_init__(self) -> None:
@@ -50,7 +52,7 @@ class ACCReward:
             "red": -self.red if zone is Zone.RED else 0.0,
             "speed": self.speed * speed * speed,
             "alive": self.alive,
-            "gap_tracking": -self.gap_tracking * gap_error,
+            "gap_tracking": self.gap_tracking * (self.gap_error_cap - gap_error),
         }
         return {name: self.scale * value for name, value in raw.items()}
 
@@ -61,12 +63,13 @@ class ACCConfig:
 
     world: WorldConfig = field(default_factory=WorldConfig)
     reward: ACCReward = field(default_factory=ACCReward)
-    accelerations: tuple[float, ...] = (-3.5, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0)
+    accelerations: tuple[float, ...] = (-3.5, -2.0, -1.0, -0.5, -0.2, 0.0, 0.2, 0.5, 1.0, 2.0)
     decision_period: float = 1.0
     max_steps: int = 30
     time_limit: float = 30.0
     set_gap: float | None = None
     set_gap_range: tuple[float, float] = (1.2, 7.0)
+    initial_gap_range: tuple[float, float] | None = None  # None: the lead profile's initial distance
     frame_stack: int = 1
 
     def __post_init__(self) -> None:
@@ -92,6 +95,13 @@ class ACCConfig:
             raise ValueError(f"acc.set_gap must be positive, got {self.set_gap}")
         if self.frame_stack < 1:
             raise ValueError(f"acc.frame_stack must be >= 1, got {self.frame_stack}")
+        if (
+            self.initial_gap_range is not None
+            and not 0 < self.initial_gap_range[0] <= self.initial_gap_range[1]
+        ):
+            raise ValueError(
+                f"acc.initial_gap_range must satisfy 0 < low <= high, got {self.initial_gap_range}"
+            )
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> ACCConfig:
@@ -161,7 +171,12 @@ class ACCEnv(gym.Env):
             self.set_gap = self.config.set_gap
         else:
             self.set_gap = float(self.np_random.uniform(*self.config.set_gap_range))
-        self.world.reset(ego_speed=options.get("ego_speed"), initial_distance=options.get("initial_distance"))
+        distance = options.get("initial_distance")
+        if distance is None and self.config.initial_gap_range is not None:
+            # steady following at a random time gap (the ego at the lead's speed), not the paper's 15 m
+            gap = float(self.np_random.uniform(*self.config.initial_gap_range))
+            distance = max(gap * self.world.lead.initial_speed, 2.0)
+        self.world.reset(ego_speed=options.get("ego_speed"), initial_distance=distance)
         self._steps = 0
         frame = self.world.render(self.np_random, out=self._scratch)
         for k in range(self.config.frame_stack):  # the first frame fills the stack, as replay rebuilds it

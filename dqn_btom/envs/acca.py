@@ -42,7 +42,7 @@ class ACCAReward:
     """Our reading of eq. (4), by named terms (DESIGN.md, "The ACCA task").
 
     r = scale * (-collision [on collision] - disagreement * |tau_set - tau_revealed| [the driver
-    intervened with the lead in the yellow or green zone] + accepted [no intervention: eq. 4's
+    drove the ego with the lead in the yellow or green zone] + accepted [no intervention: eq. 4's
     r_diff = 10 for "no difference"] + speed * v_mean + alive)
     """
 
@@ -120,7 +120,8 @@ class ACCAConfig:
 
 class ACCAEnv(gym.Env):
     """Observation: ``image`` (the dashcam), ``set_gap``, ``speed`` and, with ``use_belief``, ``belief``
-    (posterior mean, std and entropy of the driver's preferred gap). Actions: +0.2 s, -0.2 s, keep."""
+    (posterior mean, std and entropy of the driver's preferred gap, and the mean minus the set gap).
+    Actions: +0.2 s, -0.2 s, keep."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
 
@@ -149,7 +150,12 @@ class ACCAEnv(gym.Env):
             "speed": spaces.Box(0.0, config.acc.world.dynamics.max_speed, (1,), np.float32),
         }
         if config.use_belief:
-            observation["belief"] = spaces.Box(0.0, max(config.belief.high, 10.0), (3,), np.float32)
+            # mean, std and entropy of the posterior, and its mean relative to the set gap: the direction
+            # the driver would like the setting moved, which a Q-network otherwise has to learn to subtract
+            top = max(config.belief.high, 10.0)
+            observation["belief"] = spaces.Box(
+                np.array([0.0, 0.0, 0.0, -top], np.float32), np.full(4, top, np.float32), dtype=np.float32
+            )
         self.observation_space = spaces.Dict(observation)
         self.action_space = spaces.Discrete(3)
         self._physics_per_interval = round(config.interval / config.acc.world.dynamics.dt)
@@ -217,7 +223,8 @@ class ACCAEnv(gym.Env):
         world, driver, rng = self.world, self.driver, self.np_random
         intervened = self._driver_in_control or self._pending_takeover is not None
         direction = self._direction if intervened else None
-        revealed, revealed_zone = math.nan, None
+        revealed = math.nan
+        driver_zones: set[Zone] = set()  # the zones the ego passed through with the driver in control
         min_gap_acc, speed_sum, interventions = math.inf, 0.0, 0
         for _ in range(self._physics_per_interval):
             if (
@@ -243,13 +250,14 @@ class ACCAEnv(gym.Env):
                 gap = world.time_gap
                 if abs(gap - self._release_at) <= driver.config.release_band:
                     self._driver_in_control = False
-                    revealed, revealed_zone = gap, world.zone
+                    revealed = gap
                     self.observer.observe_release(gap)
                     self._next_check = world.time + driver.config.check_interval
                 elif world.time - self._taken_at > driver.config.max_intervention:
                     self._driver_in_control = False  # gives up without a clear preference: no evidence
                     self._next_check = world.time + driver.config.check_interval
             if self._driver_in_control:
+                driver_zones.add(world.zone)
                 accel = _DRIVER_CONTROL.acceleration(
                     world.distance, world.ego_speed, world.lead_speed, self._release_at
                 )
@@ -264,9 +272,7 @@ class ACCAEnv(gym.Env):
             "intervened": intervened,
             "direction": direction,
             "revealed_gap": revealed,
-            "revealed_zone": revealed_zone
-            if revealed_zone is not None
-            else (world.zone if intervened else None),
+            "driver_zones": driver_zones,
             "collision": world.collided,
             "mean_speed": speed_sum / self._physics_per_interval,
             "min_gap_acc": min_gap_acc,
@@ -276,7 +282,8 @@ class ACCAEnv(gym.Env):
     def _reward_terms(self, outcome: dict[str, Any]) -> dict[str, float]:
         r = self.config.reward
         disagreement = 0.0
-        if outcome["intervened"] and outcome["revealed_zone"] in (Zone.YELLOW, Zone.GREEN):
+        # eq. (4): r_colorzone * r_driver = 1 when the driver drove the ego in the yellow or green zone
+        if outcome["intervened"] and outcome["driver_zones"] & {Zone.YELLOW, Zone.GREEN}:
             reference = (
                 outcome["revealed_gap"] if math.isfinite(outcome["revealed_gap"]) else self.world.time_gap
             )
@@ -307,7 +314,8 @@ class ACCAEnv(gym.Env):
             "speed": np.array([self.world.ego_speed], np.float32),
         }
         if self.config.use_belief:
-            obs["belief"] = self.belief.summary()
+            summary = self.belief.summary()
+            obs["belief"] = np.append(summary, np.float32(summary[0] - self.set_gap))
         return obs
 
     def _info(self, outcome: dict[str, Any] | None, terms: dict[str, float] | None = None) -> dict[str, Any]:

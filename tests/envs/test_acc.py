@@ -6,6 +6,9 @@ from gymnasium.utils.env_checker import check_env
 import dqn_btom  # noqa: F401  (registers the envs)
 from dqn_btom.envs import ACC_ID, ACCConfig, ACCEnv
 
+HOLD = ACCConfig().accelerations.index(0.0)  # the action that holds speed
+FULL_THROTTLE = len(ACCConfig().accelerations) - 1
+
 
 @pytest.mark.parametrize(
     "config", [{}, {"frame_stack": 3}, {"world": {"weather": "wet_sunset"}, "set_gap": 5.0}]
@@ -38,7 +41,7 @@ def test_observation_holds_image_speed_and_set_gap():
     assert obs["set_gap"][0] == pytest.approx(5.0)
     assert set(info) >= {"gap", "zone", "collision", "distance", "lead_speed"}
     assert info["distance"] == pytest.approx(15.0) and info["zone"] == "yellow"
-    obs2, *_ = env.step(4)
+    obs2, *_ = env.step(HOLD)
     np.testing.assert_array_equal(obs2["image"][..., :3], obs["image"][..., 3:])  # the stack shifts
 
 
@@ -51,15 +54,31 @@ def test_set_gap_is_drawn_per_episode_from_the_range_or_fixed():
     assert env.reset(seed=0, options={"set_gap": 2.5})[0]["set_gap"][0] == 2.5
 
 
+def test_initial_gap_range_starts_each_episode_following_at_a_random_gap():
+    env = ACCEnv({"initial_gap_range": [2.0, 4.0]})
+    starts = [env.reset(seed=s)[1] for s in range(20)]
+    gaps = [i["gap"] for i in starts]
+    assert min(gaps) >= 2.0 - 1e-6 and max(gaps) <= 4.0 + 1e-6 and np.std(gaps) > 0.3
+    assert all(i["ego_speed"] == i["lead_speed"] for i in starts)
+    assert ACCEnv().reset(seed=0)[1]["distance"] == pytest.approx(15.0)  # without it: the paper's 15 m
+
+
+def test_the_gap_tracking_bonus_never_makes_a_step_worth_less_than_eq3_alone():
+    env = ACCEnv({"set_gap": 2.0, "reward": {"gap_tracking": 20.0}})
+    env.reset(seed=0, options={"initial_distance": 60.0})  # 7.5 s: far off the set gap
+    terms = env.step(HOLD)[4]["reward_terms"]
+    assert terms["gap_tracking"] == 0.0  # beyond gap_error_cap: no bonus, and no penalty either
+
+
 def test_reward_is_the_sum_of_named_eq3_terms_with_configured_weights():
     env = ACCEnv({"set_gap": 2.0, "reward": {"green": 7.0, "gap_tracking": 1.5, "scale": 0.5}})
     env.reset(seed=0, options={"initial_distance": 30.0})
-    _, reward, _, _, info = env.step(4)  # hold speed: 30 m at 8 m/s is 3.75 s, green
+    _, reward, _, _, info = env.step(HOLD)  # hold speed: 30 m at 8 m/s is 3.75 s, green
     terms = info["reward_terms"]
     assert info["zone"] == "green"
     assert terms["green"] == pytest.approx(0.5 * 7.0)
     assert terms["speed"] == pytest.approx(0.5 * 0.2 * 8.0**2)
-    assert terms["gap_tracking"] == pytest.approx(-0.5 * 1.5 * abs(info["gap"] - 2.0))
+    assert terms["gap_tracking"] == pytest.approx(0.5 * 1.5 * (2.0 - min(abs(info["gap"] - 2.0), 2.0)))
     assert terms["collision"] == terms["red"] == terms["yellow"] == 0.0
     assert reward == pytest.approx(sum(terms.values()))
 
@@ -68,7 +87,7 @@ def test_collision_terminates_with_the_collision_penalty():
     env = ACCEnv({"world": {"lead": "follow_leading_vehicle"}})
     env.reset(seed=0, options={"initial_distance": 5.0, "ego_speed": 15.0})
     for _ in range(10):
-        _, reward, terminated, truncated, info = env.step(7)  # full throttle
+        _, reward, terminated, truncated, info = env.step(FULL_THROTTLE)
         if terminated:
             break
     assert terminated and not truncated and info["collision"]
@@ -88,7 +107,7 @@ def test_truncated_at_the_step_or_time_limit(config, steps):
     env.reset(seed=0)
     taken, terminated, truncated = 0, False, False
     while not (terminated or truncated) and taken < 200:
-        _, _, terminated, truncated, _ = env.step(4)
+        _, _, terminated, truncated, _ = env.step(HOLD)
         taken += 1
     assert truncated and not terminated and taken == steps
 

@@ -27,6 +27,7 @@ def test_observation_holds_image_set_gap_speed_and_optionally_the_belief():
     assert set(obs) == {"image", "set_gap", "speed", "belief"}
     assert obs["image"].shape == (72, 128, 3) and obs["set_gap"][0] == pytest.approx(5.0)
     assert obs["belief"][0] == pytest.approx(info["belief_mean"])
+    assert obs["belief"][3] == pytest.approx(info["belief_mean"] - info["set_gap"])  # which way to move
 
 
 def test_actions_change_the_set_gap_by_the_step():
@@ -79,6 +80,20 @@ def test_reward_is_the_sum_of_named_eq4_terms():
         and info["reward_terms"]["accepted"] == 10.0
         and info["reward_terms"]["disagreement"] == 0.0
     )
+
+
+def test_the_disagreement_grows_with_the_set_gap_even_when_the_driver_releases_in_red():
+    # the aggressive driver hands back at about 0.9 s (red) after driving through yellow and green: the
+    # penalty is for what the driver had to do, so it must still see how far the setting was off
+    penalties = {}
+    for start in (2.0, 5.0):
+        env = ACCAEnv({"driver": "aggressive", "initial_set_gap": start})
+        env.reset(seed=0)
+        infos = [env.step(KEEP)[4] for _ in range(6)]
+        revealed = [i for i in infos if math.isfinite(i["revealed_gap"])]
+        assert revealed and min(i["revealed_gap"] for i in revealed) < 1.0
+        penalties[start] = np.mean([i["reward_terms"]["disagreement"] for i in revealed])
+    assert penalties[5.0] < penalties[2.0] < 0.0
 
 
 def test_set_gap_and_belief_persist_across_episodes_until_a_seeded_reset():

@@ -1,11 +1,15 @@
 # The ACC assistant: suggest +0.2 s / -0.2 s / keep to suit the driver (eq. 4).
 # acc_checkpoint: a trained ACC's checkpoint; null drives with the classical ACC.
+# Why these learner settings: README, "Deviations from the paper".
 name: acca
 acc_checkpoint: null
 use_belief: true
-env: {}
+env:
+  reward:
+    scale: 0.1   # eq. (4)'s shape; Q-values of order 10 rather than 1,000 under a Huber loss
 dqn:
-  learning_rate: 1.0e-4
+  learning_rate: 1.0e-3
+  gamma: 0.9     # a 100 s horizon (ten 10 s intervals)
   batch_size: 32
-  target_update_interval: 100
+  target_update_interval: 50
   exploration_fraction: 0.3

@@ -1,0 +1,283 @@
+"""``dqn-btom-reproduce``: the paper's grid from scratch — train, evaluate, report (``make reproduce``).
+
+Stages, each a plain command a user could type:
+
+1. ``dqn-btom-train -m agent=acc``: the ACC in every weather and seed (Hydra's joblib launcher runs
+   ``jobs`` runs at a time);
+2. ``dqn-btom-train -m agent=acca``, once per weather: both drivers, pixels only and pixels + belief, each
+   on the trained ACC of its weather and seed; then (``classical_acc``) pixels + belief on the classical
+   ACC, which holds any set gap: what the assistant learns where the ACC can follow it;
+3. the baseline assistants (fixed gap, oracle, belief-greedy) on the same envs, evaluated exactly as the
+   DQN runs are (same episodes, same seeds);
+4. :mod:`dqn_btom.report`: figures, tables and ``summary.json`` in the results folder.
+
+Run folders are ``<runs>/<grid>/acc/<weather>-seed<k>`` and
+``<runs>/<grid>/acca/<driver>-<weather>-belief_<True|False>[-classical]-seed<k>``. Every run is started with
+``reuse=true``: a finished run of the same resolved config is kept, an interrupted one resumes; ``--force``
+retrains everything.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from hydra import compose, initialize_config_module
+from joblib import Parallel, delayed
+from omegaconf import OmegaConf
+
+from dqn_btom import config as schema
+from dqn_btom import presets, runs
+from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, OracleAssistant
+from dqn_btom.evaluate import EVAL_SEED_OFFSET, evaluate_policy
+
+BASELINES = ("fixed", "oracle", "belief_greedy")
+USE_BELIEF = (False, True)  # the paper's pixels-only assistant, and ours with the belief
+ACCS = ("learned", "classical")  # the ACC that drives in the ACCA: the grid's trained one, or the controller
+
+
+@dataclass(frozen=True)
+class Grid:
+    """What ``make reproduce`` runs: one YAML file in ``experiments/``."""
+
+    name: str
+    experiment: str
+    seeds: tuple[int, ...]
+    weathers: tuple[str, ...]
+    drivers: tuple[str, ...]
+    overrides: tuple[str, ...] = ()  # every run
+    acc: tuple[str, ...] = ()  # ACC runs only
+    acca: tuple[str, ...] = ()  # ACCA runs (and the baselines' envs) only
+    jobs: int = 2
+    threads: int = 1
+    classical_acc: bool = True  # also: the assistant with the belief on the classical ACC (beyond the paper)
+
+    def __post_init__(self) -> None:
+        for key in ("seeds", "weathers", "drivers"):
+            if not getattr(self, key):
+                raise ValueError(f"grid.{key} must not be empty")
+        if self.jobs < 1 or self.threads < 1:
+            raise ValueError("grid.jobs and grid.threads must be >= 1")
+
+    @classmethod
+    def load(cls, path: str | Path) -> Grid:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"grid file {path} not found (the paper's is experiments/paper.yaml)")
+        data = yaml.safe_load(path.read_text()) or {}
+        data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return presets.build(cls, data, "grid")
+
+
+def acc_dir(root: Path, weather: str, seed: int) -> Path:
+    return root / "acc" / f"{weather}-seed{seed}"
+
+
+def acca_dir(
+    root: Path, driver: str, weather: str, use_belief: bool, seed: int, acc: str = "learned"
+) -> Path:
+    kind = "-classical" if acc == "classical" else ""
+    return root / "acca" / f"{driver}-{weather}-belief_{use_belief}{kind}-seed{seed}"
+
+
+def baselines_path(root: Path, driver: str, weather: str, seed: int, acc: str = "learned") -> Path:
+    kind = "-classical" if acc == "classical" else ""
+    return root / "baselines" / f"{driver}-{weather}{kind}-seed{seed}.json"
+
+
+def accs(grid: Grid) -> tuple[str, ...]:
+    return ACCS if grid.classical_acc else ACCS[:1]
+
+
+def _csv(values: Sequence[Any]) -> str:
+    return ",".join(str(v) for v in values)
+
+
+def train_commands(grid: Grid, root: Path, force: bool) -> list[list[str]]:
+    """The training sweeps, as ``dqn-btom-train`` argument lists: the ACC, then the ACCA per weather."""
+    common = [
+        f"experiment={grid.experiment}",
+        f"threads={grid.threads}",
+        "progress=false",
+        f"reuse={str(not force).lower()}",
+        "hydra/launcher=local",
+        f"hydra.launcher.n_jobs={grid.jobs}",
+        *grid.overrides,
+    ]
+    commands = [
+        [
+            "-m",
+            "agent=acc",
+            f"weather={_csv(grid.weathers)}",
+            f"seed={_csv(grid.seeds)}",
+            f"hydra.sweep.dir={root / 'acc'}",
+            "hydra.sweep.subdir=${hydra:runtime.choices.weather}-seed${seed}",
+            *common,
+            *grid.acc,
+        ]
+    ]
+    for weather in grid.weathers:
+        commands.append(
+            [
+                "-m",
+                "agent=acca",
+                f"weather={weather}",
+                f"driver={_csv(grid.drivers)}",
+                f"agent.use_belief={_csv(str(b).lower() for b in USE_BELIEF)}",
+                f"seed={_csv(grid.seeds)}",
+                f"agent.acc_checkpoint={root / 'acc' / weather}-seed${{seed}}/checkpoints/best.pt",
+                f"hydra.sweep.dir={root / 'acca'}",
+                "hydra.sweep.subdir=${hydra:runtime.choices.driver}-${hydra:runtime.choices.weather}"
+                "-belief_${agent.use_belief}-seed${seed}",
+                *common,
+                *grid.acca,
+            ]
+        )
+    if grid.classical_acc:
+        commands.append(
+            [
+                "-m",
+                "agent=acca",
+                f"weather={_csv(grid.weathers)}",
+                f"driver={_csv(grid.drivers)}",
+                "agent.use_belief=true",
+                f"seed={_csv(grid.seeds)}",
+                "agent.acc_checkpoint=null",
+                f"hydra.sweep.dir={root / 'acca'}",
+                "hydra.sweep.subdir=${hydra:runtime.choices.driver}-${hydra:runtime.choices.weather}"
+                "-belief_True-classical-seed${seed}",
+                *common,
+                *grid.acca,
+            ]
+        )
+    return commands
+
+
+# ------------------------------------------------------------------------------ baselines
+def _baseline_overrides(grid: Grid, root: Path, driver: str, weather: str, seed: int, acc: str) -> list[str]:
+    checkpoint = acc_dir(root, weather, seed) / "checkpoints" / "best.pt" if acc == "learned" else "null"
+    return [
+        "agent=acca",
+        f"experiment={grid.experiment}",
+        f"weather={weather}",
+        f"driver={driver}",
+        f"seed={seed}",
+        "agent.use_belief=true",  # the belief-greedy assistant reads the belief; the others ignore it
+        f"agent.acc_checkpoint={checkpoint}",
+        *grid.overrides,
+        *grid.acca,
+    ]
+
+
+def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[str, Any]:
+    """Fixed gap, oracle and belief-greedy on one ACCA env, evaluated as the DQN runs are; cached by key."""
+    import torch
+
+    torch.set_num_threads(threads)
+    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
+        cfg = compose("config", overrides=overrides, return_hydra_config=True)
+    plan = schema.build_plan(cfg, dict(cfg.hydra.runtime.choices))
+    resolved = OmegaConf.to_container(
+        OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), resolve=True
+    )
+    key = runs.run_key({**resolved, "baselines": BASELINES}, runs.inputs_of(resolved))
+    if out.is_file() and json.loads(out.read_text()).get("key") == key:
+        return json.loads(out.read_text())
+    c = plan.env_config
+    policies = {
+        "fixed": FixedGapAssistant(),
+        "oracle": OracleAssistant(c.gap_floor, c.gap_max, c.gap_step),
+        "belief_greedy": BeliefGreedyAssistant(c.gap_floor, c.gap_max, c.gap_step),
+    }
+    record: dict[str, Any] = {"key": key, "overrides": overrides}
+    for name, policy in policies.items():
+        episodes = cfg.experiment.eval_episodes
+        record[name] = evaluate_policy(plan.make_env(), policy.act, episodes, cfg.seed + EVAL_SEED_OFFSET)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(runs.finite(record), indent=2))
+    return record
+
+
+# ------------------------------------------------------------------------------ the pipeline
+def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -> dict[str, Any]:
+    from dqn_btom import report
+
+    root = (runs_root / grid.name).resolve()
+    started = time.perf_counter()
+    commands = []
+    for args in train_commands(grid, root, force):
+        commands.append("dqn-btom-train " + shlex.join(args))
+        print(f"\n$ {commands[-1]}", flush=True)
+        subprocess.run([sys.executable, "-m", "dqn_btom.train", *args], check=True)
+    jobs = [
+        (_baseline_overrides(grid, root, d, w, s, acc), baselines_path(root, d, w, s, acc))
+        for acc in accs(grid)
+        for d in grid.drivers
+        for w in grid.weathers
+        for s in grid.seeds
+    ]
+    print(f"\nbaselines: {', '.join(BASELINES)} on {len(jobs)} envs", flush=True)
+    if force:
+        for _, out in jobs:
+            out.unlink(missing_ok=True)
+    Parallel(n_jobs=grid.jobs)(delayed(evaluate_baselines)(o, out, grid.threads) for o, out in jobs)
+    wall = time.perf_counter() - started
+    meta = {
+        "grid": asdict(grid),
+        "runs": str(root),
+        "commands": commands,
+        "wall_time_s": wall,
+        "force": force,
+        "machine": f"{platform.machine()}, {_cores()} cores, Python {platform.python_version()}",
+        "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    summary = report.write(grid, root, results, meta)
+    print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min)")
+    return summary
+
+
+def _cores() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="dqn-btom-reproduce", description=__doc__.splitlines()[0])
+    parser.add_argument("--grid", default="experiments/paper.yaml", help="the grid YAML file")
+    parser.add_argument("--runs", default="runs/reproduce", help="where the run folders go")
+    parser.add_argument("--results", default="results", help="where figures, tables and summary go")
+    parser.add_argument("--force", action="store_true", help="retrain every run")
+    parser.add_argument("--report-only", action="store_true", help="only rewrite the results folder")
+    args = parser.parse_args(argv)
+    try:
+        grid = Grid.load(args.grid)
+    except (ValueError, TypeError) as error:
+        parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
+    if args.report_only:
+        from dqn_btom import report
+
+        root = (Path(args.runs) / grid.name).resolve()
+        try:
+            report.write(grid, root, Path(args.results), {"grid": asdict(grid), "runs": str(root)})
+        except FileNotFoundError as error:
+            parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
+        return
+    try:
+        reproduce(grid, Path(args.runs), Path(args.results), force=args.force)
+    except subprocess.CalledProcessError as error:
+        parser.exit(1, f"dqn-btom-reproduce: a stage failed (exit {error.returncode}); rerun to resume\n")
+
+
+if __name__ == "__main__":
+    main()

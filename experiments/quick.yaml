@@ -1,0 +1,12 @@
+# The same pipeline on the quick preset (a few episodes, a small camera and network): `make reproduce-quick`.
+# It checks the plumbing in a couple of minutes; its numbers mean nothing.
+name: quick
+experiment: quick
+seeds: [0]
+weathers: [clear_noon, wet_sunset]
+drivers: [aggressive, conservative]
+overrides: []
+acc: []
+acca: []
+jobs: 2
+threads: 1
