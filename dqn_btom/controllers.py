@@ -50,20 +50,36 @@ class ConstantTimeGapController:
 
 
 class ClassicalACCPolicy:
-    """The constant-time-gap controller acting in the discrete ACC env: the nearest allowed action.
+    """The constant-time-gap controller acting in the discrete ACC env: the nearest allowed action, or
+    when braking the gentlest one that brakes at least as hard as asked.
 
     It reads the true distance and lead speed from ``info`` (it is privileged, unlike the DQN, which
     sees only pixels, speed and set gap).
     """
 
-    def __init__(self, accelerations: Sequence[float], controller: ConstantTimeGapController | None = None):
+    def __init__(
+        self,
+        accelerations: Sequence[float],
+        controller: ConstantTimeGapController | None = None,
+        period: float = 1.0,
+    ):
         self.accelerations = np.asarray(accelerations, dtype=np.float64)
         self.controller = controller or ConstantTimeGapController()
+        self.period = period  # s each action is held (the env's decision_period)
 
     def act(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
-        desired = self.controller.acceleration(
-            info["distance"], float(obs["speed"][0]), info["lead_speed"], float(obs["set_gap"][0])
-        )
+        speed, set_gap = float(obs["speed"][0]), float(obs["set_gap"][0])
+        desired = self.controller.acceleration(info["distance"], speed, info["lead_speed"], set_gap)
+        # the action is held for a whole decision period: also ask what the lead's speed will be by then
+        # if it keeps braking, so a braking lead is answered now rather than one period too late
+        lead_accel = min(float(info.get("lead_accel", 0.0)), 0.0)
+        if lead_accel < 0:
+            ahead = max(info["lead_speed"] + lead_accel * self.period, 0.0)
+            desired = min(desired, self.controller.acceleration(info["distance"], speed, ahead, set_gap))
+        if desired < 0:  # braking: never less than the controller asks, so rounding cannot cause a collision
+            at_least = np.flatnonzero(self.accelerations <= desired)
+            if at_least.size:
+                return int(at_least[np.argmax(self.accelerations[at_least])])
         return int(np.argmin(np.abs(self.accelerations - desired)))
 
 

@@ -90,11 +90,12 @@ def test_reuse_keeps_a_finished_run_and_retrains_when_the_config_changed(tmp_pat
     run(tmp_path, *args, "threads=1")
     metrics = run_dir / "metrics.json"
     first, stamp = metrics.read_text(), metrics.stat().st_mtime_ns
+    episodes = len(scalars(run_dir, "charts/episodic_return"))
     again = run(tmp_path, *args, "threads=2")  # threads change how, not what, it computes
     assert "reused" in again.stdout and metrics.stat().st_mtime_ns == stamp
     changed = run(tmp_path, *args, "threads=1", "seed=1")
     assert "reused" not in changed.stdout and metrics.read_text() != first
-    assert len(list((run_dir / "tensorboard").glob("events.out.tfevents.*"))) == 1  # old curves cleared
+    assert len(scalars(run_dir, "charts/episodic_return")) == episodes  # the old curves were cleared
 
 
 @pytest.mark.parametrize(

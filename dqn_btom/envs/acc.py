@@ -227,6 +227,7 @@ class ACCEnv(gym.Env):
             "collision": world.collided,
             "distance": world.distance,
             "lead_speed": world.lead_speed,
+            "lead_accel": world.lead_accel,
             "ego_speed": world.ego_speed,
             "set_gap": self.set_gap,
             "time": world.time,
