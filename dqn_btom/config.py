@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
+from hydra import compose, initialize_config_module
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
@@ -174,3 +175,15 @@ def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
             ACCAEnv(env_config)  # fails now on a missing or mismatched acc_checkpoint
             make_env = lambda: ACCAEnv(env_config)  # noqa: E731
     return Plan(agent.name, make_env, env_config, dqn, train, exp.frame_every)
+
+
+def compose_plan(overrides: Sequence[str]) -> tuple[DictConfig, Plan]:
+    """Compose the package's config with ``overrides`` outside a Hydra app, and build its plan."""
+    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
+        cfg = compose("config", overrides=list(overrides), return_hydra_config=True)
+    return cfg, build_plan(cfg, dict(cfg.hydra.runtime.choices))
+
+
+def resolved(cfg: DictConfig) -> dict[str, Any]:
+    """A composed config as plain data, without Hydra's own node (which resolves only inside an app)."""
+    return OmegaConf.to_container(OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), resolve=True)

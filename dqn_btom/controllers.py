@@ -124,3 +124,15 @@ class BeliefGreedyAssistant(OracleAssistant):
 
     def act(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
         return step_towards(info["set_gap"], info["belief_mean"], self.floor, self.ceiling, self.step)
+
+
+BASELINES = ("fixed", "oracle", "belief_greedy")
+
+
+def baseline_assistants(floor: float, ceiling: float, step: float) -> dict[str, Any]:
+    """The assistants a learned one is compared with, by name (``BASELINES``)."""
+    return {
+        "fixed": FixedGapAssistant(),
+        "oracle": OracleAssistant(floor, ceiling, step),
+        "belief_greedy": BeliefGreedyAssistant(floor, ceiling, step),
+    }

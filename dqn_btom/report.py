@@ -19,6 +19,7 @@ import numpy as np
 import yaml
 
 from dqn_btom import runs
+from dqn_btom.controllers import BASELINES
 
 if TYPE_CHECKING:
     from dqn_btom.reproduce import Grid
@@ -32,9 +33,8 @@ PAPER_TABLE1 = {
 }  # fmt: skip
 TABLE1_FIELDS = ("success_rate", "mean_gap_success", "fail_rate", "mean_gap_failure", "gap_difference")
 ASSISTANTS = ("fixed", "oracle", "belief_greedy", "dqn_pixels", "dqn_belief")
-BASELINE_ASSISTANTS = ASSISTANTS[:3]
 # on the classical ACC only the assistant with the belief is trained (the extension, not the paper)
-ASSISTANTS_ON = {"learned": ASSISTANTS, "classical": (*BASELINE_ASSISTANTS, "dqn_belief")}
+ASSISTANTS_ON = {"learned": ASSISTANTS, "classical": (*BASELINES, "dqn_belief")}
 LABELS = {
     "fixed": "fixed 5 s gap",
     "oracle": "oracle (knows θ)",
@@ -84,7 +84,7 @@ def collect(grid: Grid, root: Path) -> dict[str, Any]:
                     cell[name] = {}
                 for s in grid.seeds:
                     baselines = _read_json(baselines_path(root, d, w, s, kind))
-                    for name in BASELINE_ASSISTANTS:
+                    for name in BASELINES:
                         cell[name][s] = baselines[name]
                     for name, use_belief in (("dqn_pixels", False), ("dqn_belief", True)):
                         if name in cell:

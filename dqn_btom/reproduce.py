@@ -33,16 +33,13 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from hydra import compose, initialize_config_module
 from joblib import Parallel, delayed
-from omegaconf import OmegaConf
 
 from dqn_btom import config as schema
 from dqn_btom import presets, runs
-from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, OracleAssistant
+from dqn_btom.controllers import BASELINES, baseline_assistants
 from dqn_btom.evaluate import EVAL_SEED_OFFSET, evaluate_policy
 
-BASELINES = ("fixed", "oracle", "belief_greedy")
 USE_BELIEF = (False, True)  # the paper's pixels-only assistant, and ours with the belief
 ACCS = ("learned", "classical")  # the ACC that drives in the ACCA: the grid's trained one, or the controller
 
@@ -80,20 +77,34 @@ class Grid:
         return presets.build(cls, data, "grid")
 
 
-def acc_dir(root: Path, weather: str, seed: int) -> Path:
-    return root / "acc" / f"{weather}-seed{seed}"
+# Run-folder names; the sweeps fill the same templates with Hydra interpolations, so they cannot drift.
+ACC_RUN = "{weather}-seed{seed}"
+ACCA_RUN = "{driver}-{weather}-belief_{use_belief}{kind}-seed{seed}"
+_IN_SWEEP = {
+    "weather": "${hydra:runtime.choices.weather}",
+    "driver": "${hydra:runtime.choices.driver}",
+    "use_belief": "${agent.use_belief}",
+    "seed": "${seed}",
+}
+
+
+def _kind(acc: str) -> str:
+    return "-classical" if acc == "classical" else ""
+
+
+def acc_dir(root: Path, weather: Any, seed: Any) -> Path:
+    return root / "acc" / ACC_RUN.format(weather=weather, seed=seed)
 
 
 def acca_dir(
     root: Path, driver: str, weather: str, use_belief: bool, seed: int, acc: str = "learned"
 ) -> Path:
-    kind = "-classical" if acc == "classical" else ""
-    return root / "acca" / f"{driver}-{weather}-belief_{use_belief}{kind}-seed{seed}"
+    name = ACCA_RUN.format(driver=driver, weather=weather, use_belief=use_belief, kind=_kind(acc), seed=seed)
+    return root / "acca" / name
 
 
 def baselines_path(root: Path, driver: str, weather: str, seed: int, acc: str = "learned") -> Path:
-    kind = "-classical" if acc == "classical" else ""
-    return root / "baselines" / f"{driver}-{weather}{kind}-seed{seed}.json"
+    return root / "baselines" / f"{driver}-{weather}{_kind(acc)}-seed{seed}.json"
 
 
 def accs(grid: Grid) -> tuple[str, ...]:
@@ -105,7 +116,8 @@ def _csv(values: Sequence[Any]) -> str:
 
 
 def train_commands(grid: Grid, root: Path, force: bool) -> list[list[str]]:
-    """The training sweeps, as ``dqn-btom-train`` argument lists: the ACC, then the ACCA per weather."""
+    """The training sweeps, as ``dqn-btom-train`` argument lists: the ACC, then the ACCA per weather on
+    that weather's ACCs, then (``classical_acc``) the ACCA with the belief on the classical ACC."""
     common = [
         f"experiment={grid.experiment}",
         f"threads={grid.threads}",
@@ -115,52 +127,34 @@ def train_commands(grid: Grid, root: Path, force: bool) -> list[list[str]]:
         f"hydra.launcher.n_jobs={grid.jobs}",
         *grid.overrides,
     ]
+    acc_subdir = ACC_RUN.format(**_IN_SWEEP)
     commands = [
-        [
-            "-m",
-            "agent=acc",
-            f"weather={_csv(grid.weathers)}",
-            f"seed={_csv(grid.seeds)}",
-            f"hydra.sweep.dir={root / 'acc'}",
-            "hydra.sweep.subdir=${hydra:runtime.choices.weather}-seed${seed}",
-            *common,
-            *grid.acc,
-        ]
+        ["-m", "agent=acc", f"weather={_csv(grid.weathers)}", f"seed={_csv(grid.seeds)}"]
+        + [f"hydra.sweep.dir={root / 'acc'}", f"hydra.sweep.subdir={acc_subdir}", *common, *grid.acc]
     ]
-    for weather in grid.weathers:
-        commands.append(
-            [
-                "-m",
-                "agent=acca",
-                f"weather={weather}",
-                f"driver={_csv(grid.drivers)}",
-                f"agent.use_belief={_csv(str(b).lower() for b in USE_BELIEF)}",
-                f"seed={_csv(grid.seeds)}",
-                f"agent.acc_checkpoint={root / 'acc' / weather}-seed${{seed}}/checkpoints/best.pt",
-                f"hydra.sweep.dir={root / 'acca'}",
-                "hydra.sweep.subdir=${hydra:runtime.choices.driver}-${hydra:runtime.choices.weather}"
-                "-belief_${agent.use_belief}-seed${seed}",
-                *common,
-                *grid.acca,
-            ]
-        )
+
+    def acca(weathers: Sequence[str], use_belief: Sequence[bool], acc: str) -> list[str]:
+        checkpoint = "null"
+        if acc == "learned":  # the ACC of this weather and of the run's own seed
+            checkpoint = str(acc_dir(root, weathers[0], "${seed}") / "checkpoints" / "best.pt")
+        subdir = ACCA_RUN.format(**_IN_SWEEP, kind=_kind(acc))
+        return [
+            "-m",
+            "agent=acca",
+            f"weather={_csv(weathers)}",
+            f"driver={_csv(grid.drivers)}",
+            f"agent.use_belief={_csv(str(b).lower() for b in use_belief)}",
+            f"seed={_csv(grid.seeds)}",
+            f"agent.acc_checkpoint={checkpoint}",
+            f"hydra.sweep.dir={root / 'acca'}",
+            f"hydra.sweep.subdir={subdir}",
+            *common,
+            *grid.acca,
+        ]
+
+    commands += [acca([weather], USE_BELIEF, "learned") for weather in grid.weathers]
     if grid.classical_acc:
-        commands.append(
-            [
-                "-m",
-                "agent=acca",
-                f"weather={_csv(grid.weathers)}",
-                f"driver={_csv(grid.drivers)}",
-                "agent.use_belief=true",
-                f"seed={_csv(grid.seeds)}",
-                "agent.acc_checkpoint=null",
-                f"hydra.sweep.dir={root / 'acca'}",
-                "hydra.sweep.subdir=${hydra:runtime.choices.driver}-${hydra:runtime.choices.weather}"
-                "-belief_True-classical-seed${seed}",
-                *common,
-                *grid.acca,
-            ]
-        )
+        commands.append(acca(grid.weathers, (True,), "classical"))
     return commands
 
 
@@ -185,25 +179,16 @@ def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[st
     import torch
 
     torch.set_num_threads(threads)
-    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
-        cfg = compose("config", overrides=overrides, return_hydra_config=True)
-    plan = schema.build_plan(cfg, dict(cfg.hydra.runtime.choices))
-    resolved = OmegaConf.to_container(
-        OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), resolve=True
-    )
-    key = runs.run_key({**resolved, "baselines": BASELINES}, runs.inputs_of(resolved))
+    cfg, plan = schema.compose_plan(overrides)
+    config = schema.resolved(cfg)
+    key = runs.run_key({**config, "baselines": BASELINES}, runs.inputs_of(config))
     if out.is_file() and json.loads(out.read_text()).get("key") == key:
         return json.loads(out.read_text())
     c = plan.env_config
-    policies = {
-        "fixed": FixedGapAssistant(),
-        "oracle": OracleAssistant(c.gap_floor, c.gap_max, c.gap_step),
-        "belief_greedy": BeliefGreedyAssistant(c.gap_floor, c.gap_max, c.gap_step),
-    }
     record: dict[str, Any] = {"key": key, "overrides": overrides}
-    for name, policy in policies.items():
-        episodes = cfg.experiment.eval_episodes
-        record[name] = evaluate_policy(plan.make_env(), policy.act, episodes, cfg.seed + EVAL_SEED_OFFSET)
+    episodes, seed = cfg.experiment.eval_episodes, cfg.seed + EVAL_SEED_OFFSET
+    for name, policy in baseline_assistants(c.gap_floor, c.gap_max, c.gap_step).items():
+        record[name] = evaluate_policy(plan.make_env(), policy.act, episodes, seed)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(runs.finite(record), indent=2))
     return record

@@ -64,11 +64,8 @@ def validate(overrides: Sequence[str], prog: str) -> None:
     """Compose and build every run the command line asks for; exit 2 with one line on the first error."""
     task = [o for o in overrides if not o.startswith("-")]
     try:
-        with initialize_config_module("dqn_btom.conf", version_base="1.3"):
-            for combo in _sweep_combinations(task):
-                cfg = compose("config", overrides=combo, return_hydra_config=True)
-                choices = dict(cfg.hydra.runtime.choices)
-                schema.build_plan(cfg, choices)
+        for combo in _sweep_combinations(task):
+            schema.compose_plan(combo)
     except Exception as error:  # noqa: BLE001  (any composition or validation error: one line, exit 2)
         print(f"{prog}: error: {_one_line(error)}", file=sys.stderr)
         raise SystemExit(2) from None
@@ -186,8 +183,7 @@ def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]
             raise ValueError(f"{saved} not found: dqn-btom-eval needs the checkpoint's run folder")
         recorded = yaml.safe_load(saved.read_text())["overrides"]
         mine = [o for o in given if not o.startswith(("checkpoint=", "episodes="))]
-        run_cfg = compose("config", overrides=[*recorded, *mine], return_hydra_config=True)
-    plan = schema.build_plan(run_cfg, dict(run_cfg.hydra.runtime.choices))
+    _, plan = schema.compose_plan([*recorded, *mine])
     state = checkpoint.load(path, required=("agent",))
     env = plan.make_env()
     agent = DQNAgent(env.observation_space, env.action_space, plan.dqn, total_timesteps=1)

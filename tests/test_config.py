@@ -9,9 +9,7 @@ from dqn_btom.envs import ACCAConfig, ACCConfig
 
 
 def plan(*overrides: str) -> config.Plan:
-    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
-        cfg = compose("config", overrides=list(overrides), return_hydra_config=True)
-    return config.build_plan(cfg, dict(cfg.hydra.runtime.choices))
+    return config.compose_plan(overrides)[1]
 
 
 def test_the_paper_preset_is_100_episodes_of_15_steps_from_a_5_s_gap():

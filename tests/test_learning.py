@@ -3,7 +3,6 @@ baselines on evaluation episodes they never trained on. Seeds are fixed; margins
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_module
 
 from dqn_btom import config as schema
 from dqn_btom.controllers import FixedGapAssistant
@@ -14,11 +13,7 @@ pytestmark = pytest.mark.slow
 
 
 def trained(tmp_path, overrides):
-    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
-        cfg = compose(
-            "config", overrides=[*overrides, "progress=false", "threads=2"], return_hydra_config=True
-        )
-    plan = schema.build_plan(cfg, dict(cfg.hydra.runtime.choices))
+    cfg, plan = schema.compose_plan([*overrides, "progress=false", "threads=2"])
     trainer = Trainer(plan.make_env, plan.dqn, plan.train, tmp_path)
     trainer.run()
     return trainer.agent, plan, cfg

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import dqn_btom  # noqa: F401  (registers the envs)
-from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, OracleAssistant
+from dqn_btom.controllers import baseline_assistants
 from dqn_btom.envs import ACCA_ID, ACCAEnv
 from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP
 
@@ -171,11 +171,7 @@ def success_rate(driver: str, weather: str, assistant: str) -> float:
     for seed in SEEDS:
         env = ACCAEnv({"driver": driver, "acc": {"world": {"weather": weather}}})
         c = env.config
-        policy = {
-            "fixed": FixedGapAssistant(),
-            "oracle": OracleAssistant(c.gap_floor, c.gap_max, c.gap_step),
-            "belief_greedy": BeliefGreedyAssistant(c.gap_floor, c.gap_max, c.gap_step),
-        }[assistant]
+        policy = baseline_assistants(c.gap_floor, c.gap_max, c.gap_step)[assistant]
         obs, info = env.reset(seed=seed)
         for step in range(WARMUP + MEASURED):
             obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
