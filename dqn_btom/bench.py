@@ -19,11 +19,18 @@ from typing import Any
 import cv2
 import numpy as np
 
+from dqn_btom import machine
+
 Result = dict[str, Any]
 
 
 def _machine() -> dict[str, Any]:
-    return {"machine": platform.machine(), "cpus": os.cpu_count(), "python": platform.python_version()}
+    return {
+        "machine": platform.machine(),
+        "cpu": machine.cpu_model(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+    }
 
 
 def _rate(run_once: Callable[[], None], seconds: float, warmup: int = 50) -> float:

@@ -21,7 +21,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from dqn_btom import presets
-from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig
+from dqn_btom.dqn import DQNConfig, HeadConfig, NetworkConfig, TrainConfig
 from dqn_btom.drivers import DriverConfig, load_driver
 from dqn_btom.envs import ACCAConfig, ACCAEnv, ACCConfig, ACCEnv
 from dqn_btom.world import Weather, load_lead_profile, load_weather
@@ -48,7 +48,8 @@ def _schema_of(cls: type, name: str, exclude: tuple[str, ...] = ()) -> type:
 
 # the network comes from the backbone group; learning_starts and buffer_size from the experiment
 DQNSchema = _schema_of(DQNConfig, "DQNSchema", exclude=("network", "learning_starts", "buffer_size"))
-BackboneSchema = _schema_of(NetworkConfig, "BackboneSchema")
+BackboneSchema = _schema_of(NetworkConfig, "BackboneSchema", exclude=("head",))  # the head: the agent's
+HeadSchema = _schema_of(HeadConfig, "HeadSchema")
 WeatherSchema = _schema_of(Weather, "WeatherSchema", exclude=("name",))  # the name is the option chosen
 DriverSchema = _schema_of(DriverConfig, "DriverSchema", exclude=("name",))
 
@@ -62,6 +63,7 @@ class AgentSchema:
     use_belief: bool = False  # acca only
     env: dict[str, Any] = field(default_factory=dict)  # extra ACCConfig / ACCAConfig keys
     dqn: DQNSchema = field(default_factory=DQNSchema)  # type: ignore[valid-type]  (network: the backbone)
+    head: HeadSchema = field(default_factory=HeadSchema)  # type: ignore[valid-type]
 
 
 @dataclass
@@ -75,6 +77,7 @@ class ExperimentSchema:
     learning_starts: int = 200
     buffer_size: int = 10_000
     eval_episodes: int = 10
+    eval_interval: int = 0  # env steps between evaluations that may replace best.pt; 0: only at the end
     checkpoint_interval: int = 300
     frame_every: int = 10  # episodes between camera frames in TensorBoard
 
@@ -124,7 +127,11 @@ def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
         raise ValueError(f"agent.name must be one of {', '.join(AGENTS)}, got {agent.name!r}")
     if exp.episodes < 1 or exp.max_steps < 1 or exp.eval_episodes < 1 or exp.frame_every < 1:
         raise ValueError("experiment.episodes, max_steps, eval_episodes and frame_every must be >= 1")
-    network = presets.build(NetworkConfig, OmegaConf.to_container(cfg.backbone, resolve=True), "backbone")
+    network = presets.build(
+        NetworkConfig,
+        {**OmegaConf.to_container(cfg.backbone, resolve=True), "head": OmegaConf.to_container(agent.head)},
+        "backbone",
+    )
     dqn_keys = {"learning_starts": exp.learning_starts, "buffer_size": exp.buffer_size}
     dqn_keys.update(OmegaConf.to_container(agent.dqn, resolve=True))
     dqn = replace(presets.build(DQNConfig, dqn_keys, "agent.dqn"), network=network)
@@ -135,6 +142,7 @@ def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
         threads=cfg.threads,
         frame_stack=agent.frame_stack if agent.name == "acc" else 1,
         eval_episodes=exp.eval_episodes,
+        eval_interval=exp.eval_interval,
         checkpoint_interval=exp.checkpoint_interval,
         log_interval=max(1, min(100, total // 20)),
         progress=cfg.progress,

@@ -8,13 +8,14 @@ greedily and writes ``metrics.json`` beside it.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from dqn_btom.envs import ACCAEnv, ACCEnv
+from dqn_btom.envs import ACCAEnv, ACCConfig, ACCEnv
 from dqn_btom.world import Zone
 
 Policy = Callable[[Any, dict[str, Any]], int]
@@ -82,3 +83,125 @@ def acca_metrics(steps: list[dict[str, Any]], interval: float) -> dict[str, floa
         ),
         "collision_rate": float(np.mean([i["collision"] for i in steps])),
     }
+
+
+# ------------------------------------------------------------------------------ set-gap tracking
+TRACKING_SET_GAPS = (1.2, 2.0, 3.0, 4.4, 5.1, 6.0)
+
+
+def set_gap_tracking(
+    config: ACCConfig,
+    act: Policy,
+    set_gaps: Sequence[float] = TRACKING_SET_GAPS,
+    step: float = 1.0,
+    duration: float = 40.0,
+    window: tuple[float, float] = (20.0, 40.0),
+    seed: int = 0,
+    handback: tuple[float, float] | None = None,
+) -> dict[str, Any]:
+    """How well an ACC holds the gap it is set to, after a ``step`` change of the set gap.
+
+    For each set gap g the ego starts in steady following (at the lead's speed) at g + step, and, where
+    g - step is not below the ACC's lowest set gap, at g - step too. With ``handback`` = (gap, closing
+    speed), a set gap whose g - step lies below that floor starts instead at max(g - step, gap), the ego
+    that many m/s faster than the lead (a driver handing back while still closing in). Each start drives
+    ``duration`` s with the set gap at g. ``held`` is the mean time gap over the ``window`` (s),
+    ``error`` the mean |gap - g| there, both averaged over the starts. Gaps are read at each decision.
+    """
+    env_config = replace(
+        config,
+        set_gap=None,
+        lead_mix=(),
+        time_limit=duration,
+        max_steps=math.ceil(duration / config.decision_period) + 1,
+    )
+    env = ACCEnv(env_config)
+    floor = config.set_gap_range[0]
+    lead_speed = env.world.lead.initial_speed
+    rows = []
+    for index, goal in enumerate(set_gaps):
+        starts, closing = [goal + step], [0.0]
+        if goal - step >= floor - 1e-9:
+            starts, closing = [*starts, goal - step], [0.0, 0.0]
+        elif handback is not None and max(goal - step, handback[0]) < goal - 1e-9:
+            starts, closing = [*starts, max(goal - step, handback[0])], [0.0, handback[1]]
+        held, errors, collided = [], [], False
+        for k, (start, dv) in enumerate(zip(starts, closing, strict=True)):
+            speed = lead_speed + dv
+            obs, info = env.reset(
+                seed=seed + 100 * index + k,
+                options={"set_gap": goal, "initial_distance": start * speed, "ego_speed": speed},
+            )
+            gaps = []
+            done = False
+            while not done:
+                obs, _, terminated, truncated, info = env.step(act(obs, info))
+                if window[0] - 1e-9 <= info["time"] <= window[1] + 1e-9:
+                    gaps.append(info["gap"])
+                collided |= bool(info["collision"])
+                done = terminated or truncated
+            gaps_arr = np.array(gaps) if gaps else np.array([math.inf])
+            held.append(float(gaps_arr.mean()))
+            errors.append(float(np.abs(gaps_arr - goal).mean()))
+        rows.append(
+            {
+                "set_gap": goal,
+                "starts": starts,
+                "held": float(np.mean(held)),
+                "error": float(np.mean(errors)),
+                "collision": collided,
+            }
+        )
+    return {
+        "step": step,
+        "window": list(window),
+        "rows": rows,
+        "mean_error": float(np.mean([r["error"] for r in rows])),
+        "max_error": float(np.max([r["error"] for r in rows])),
+    }
+
+
+VALIDATION_SET_GAPS = (1.4, 2.5, 3.7, 4.8, 5.6)  # picks best.pt; none of the reported set gaps
+VALIDATION_SEED = 7_000
+# best.pt must also close in from below the floor: the ACCA's aggressive driver hands back at about
+# 0.9 s, inside the red zone, with the set gap at the 1.2 s floor (docs/learned_acc.md, "Hand-backs")
+VALIDATION_HANDBACK = (0.8, 0.0)
+SAFETY_LEADS = ("constant", "follow_leading_vehicle", "hard_braking")
+
+
+def tracking_score(config: ACCConfig, act: Policy) -> float:
+    """What "best" means for a learned ACC while it trains: minus its mean tracking error on the
+    validation set gaps, minus 10 if it collided there (higher is better)."""
+    result = set_gap_tracking(
+        config, act, VALIDATION_SET_GAPS, seed=VALIDATION_SEED, handback=VALIDATION_HANDBACK
+    )
+    collided = any(row["collision"] for row in result["rows"])
+    return -min(result["mean_error"], 100.0) - 10.0 * collided  # a drive cut short has no error: 100
+
+
+def lead_safety(
+    config: ACCConfig,
+    act: Policy,
+    leads: Sequence[str] = SAFETY_LEADS,
+    episodes: int = 10,
+    seed: int = 0,
+    duration: float = 30.0,
+) -> dict[str, dict[str, float]]:
+    """Collision rate and RMS gap error behind each lead profile: ``episodes`` drives of ``duration`` s,
+    set gaps drawn from the ACC's range, each starting in steady following at a gap from the same range
+    (FollowLeadingVehicle's stop comes at 18 s, the hard braking at 10 s)."""
+    out = {}
+    for lead in leads:
+        env_config = replace(
+            config,
+            world=replace(config.world, lead=lead),
+            lead_mix=(),
+            lead_start_range=None,
+            set_gap=None,
+            initial_gap_range=config.set_gap_range,
+            time_limit=duration,
+            max_steps=math.ceil(duration / config.decision_period),
+        )
+        metrics = evaluate_policy(ACCEnv(env_config), act, episodes, seed)
+        out[lead] = {"collision_rate": metrics["collision_rate"], "rms_gap_error": metrics["rms_gap_error"]}
+    return out

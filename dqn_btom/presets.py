@@ -105,6 +105,8 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
             raise TypeError(f"{where}: expected a mapping, got {type(value).__name__} {value!r}")
         key_hint, value_hint = typing.get_args(hint) or (Any, Any)
         return {_coerce(k, key_hint, where): _coerce(v, value_hint, f"{where}.{k}") for k, v in value.items()}
+    if dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
+        return build(hint, value, where)  # a nested config, built as strictly as its parent
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise TypeError(f"{where}: expected a number, got {type(value).__name__} {value!r}")

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
-from dqn_btom import runs
+from dqn_btom import acc_report, results_page, runs
 from dqn_btom.controllers import BASELINES
 
 if TYPE_CHECKING:
@@ -43,6 +43,7 @@ LABELS = {
     "dqn_belief": "DQN, pixels + belief",
 }
 TARGET_RATIO = 0.95  # the DQN assistant with the belief against the oracle's success rate
+ORACLE_RATIO = 0.90  # the oracle on the learned ACC against the oracle on the classical ACC
 
 
 def scalars(run_dir: Path, key: str) -> list[tuple[int, float]]:
@@ -302,7 +303,9 @@ def write_ablations(
     (results / "ablations.md").write_text("\n".join(lines) + "\n")
 
 
-def targets(grid: Grid, ablations: list[dict[str, Any]], data: dict[str, Any]) -> dict[str, Any]:
+def targets(
+    grid: Grid, ablations: list[dict[str, Any]], table1: list[dict[str, Any]], data: dict[str, Any]
+) -> dict[str, Any]:
     def ratios(kind: str) -> dict[str, float]:
         return {
             f"{r['driver']}/{r['weather']}": r["of_oracle"]
@@ -312,7 +315,7 @@ def targets(grid: Grid, ablations: list[dict[str, Any]], data: dict[str, Any]) -
 
     collisions = {w: [data["acc"][w][s]["collision_rate"] for s in grid.seeds] for w in grid.weathers}
     learned = ratios("learned")
-    return {
+    out = {
         "dqn_belief_of_oracle": learned,  # the target: on the trained ACC of each weather and seed
         "dqn_belief_at_least_95pct_of_oracle": all(
             math.isfinite(v) and v >= TARGET_RATIO for v in learned.values()
@@ -321,17 +324,61 @@ def targets(grid: Grid, ablations: list[dict[str, Any]], data: dict[str, Any]) -
         "acc_collision_rate_per_seed": collisions,
         "acc_no_collision": all(c == 0 for cs in collisions.values() for c in cs),
     }
+    if "classical" in data["acca"]:  # can the learned ACC carry out what the oracle suggests?
+        oracle = {
+            kind: {
+                f"{r['driver']}/{r['weather']}": r["success_rate"]
+                for r in ablations
+                if r["assistant"] == "oracle" and r["acc"] == kind
+            }
+            for kind in ("learned", "classical")
+        }
+        on_classical = oracle["classical"]
+        share = {
+            k: v / on_classical[k] if on_classical[k] > 0 else math.nan for k, v in oracle["learned"].items()
+        }
+        out["oracle_on_learned_of_classical"] = share
+        out["oracle_on_learned_at_least_90pct"] = all(
+            math.isfinite(v) and v >= ORACLE_RATIO for v in share.values()
+        )
+    learned_sources = {f"ours: {LABELS[n]}" for n in ("dqn_pixels", "dqn_belief")}
+    paper_rows = {
+        f"{r['driver']}/{r['source']}": r["success_rate"]
+        for r in table1
+        if r["weather"] == "clear_noon" and r["source"] in learned_sources
+    }
+    out["table1_clear_learned_acc_success"] = paper_rows
+    out["table1_clear_at_or_above_the_paper"] = all(
+        v >= PAPER_TABLE1[key.split("/")[0]]["success_rate"] for key, v in paper_rows.items()
+    )
+    return out
+
+
+WALL_TIME_LIMIT_MIN = 30.0  # issue 10: `make reproduce FORCE=1` on 2 cores
+
+
+def wall_time_targets(meta: dict[str, Any]) -> dict[str, Any]:
+    """Whether a run of the grid from nothing (``force``) fitted its time; nothing for a run that reused."""
+    wall = meta.get("wall_time_s")
+    if not isinstance(wall, (int, float)) or not meta.get("force"):
+        return {}
+    return {
+        "reproduce_wall_time_min": wall / 60.0,
+        "reproduce_within_30_min": wall / 60.0 <= WALL_TIME_LIMIT_MIN,
+    }
 
 
 def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[str, Any]:
     """Write the results folder; returns the summary."""
+    from dqn_btom.reproduce import ceiling_path
+
     data = collect(grid, root)
     results.mkdir(parents=True, exist_ok=True)
     previous = results / "summary.json"
     if "wall_time_s" not in meta and previous.is_file():  # --report-only keeps the measured wall time
         old = json.loads(previous.read_text())
         meta = {
-            **{k: old[k] for k in ("commands", "wall_time_s", "machine", "finished_at") if k in old},
+            **{k: old[k] for k in ("commands", "wall_time_s", "force", "machine", "finished_at") if k in old},
             **meta,
         }
     figure4(grid, root, results / "figure4.png")
@@ -341,13 +388,33 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
     ablations = ablation_rows(grid, data)
     accs = acc_rows(grid, data)
     write_ablations(ablations, accs, grid, results)
+    ceilings = {w: _read_json(ceiling_path(root, w)) for w in grid.weathers}
+    tracking = acc_report.tracking_rows(grid, data, ceilings)
+    safety = acc_report.safety_rows(grid, data, ceilings)
+    acc_report.figure_tracking(grid, tracking, results / "acc_tracking.png")
+    intro = (
+        "The learned ACC (each seed's `best.pt`) after a 1 s step of the set gap from steady following "
+        "behind the paper's lead: mean |held − set| over 20–40 s, mean over the seeds; beside it the "
+        "true-state classical controller on the same actions. Then collisions per 30 s episode behind "
+        "each lead profile (set gaps drawn from [1.2, 7] s)."
+    )
+    page = ["# The learned ACC", "", intro, "", *acc_report.markdown(tracking, safety)]
+    (results / "acc_tracking.md").write_text("\n".join(page) + "\n")
     summary = {
         **meta,
-        "targets": targets(grid, ablations, data),
+        "targets": {
+            **targets(grid, ablations, table1, data),
+            **acc_report.acc_targets(tracking, safety),
+            **wall_time_targets(meta),
+        },
         "table1": table1,
         "ablations": ablations,
         "acc": accs,
+        "acc_tracking": tracking,
+        "acc_lead_safety": safety,
+        "control_ceiling": ceilings,
         "per_run": data,
     }
     (results / "summary.json").write_text(json.dumps(runs.finite(summary), indent=2, default=str))
+    results_page.write(summary, results / "README.md")
     return summary

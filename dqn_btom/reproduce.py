@@ -8,7 +8,8 @@ Stages, each a plain command a user could type:
    on the trained ACC of its weather and seed; then (``classical_acc``) pixels + belief on the classical
    ACC, which holds any set gap: what the assistant learns where the ACC can follow it;
 3. the baseline assistants (fixed gap, oracle, belief-greedy) on the same envs, evaluated exactly as the
-   DQN runs are (same episodes, same seeds);
+   DQN runs are (same episodes, same seeds), and the ACC's control ceiling (the true-state classical
+   controller on the ACC's own actions) through the ACC's evaluation;
 4. :mod:`dqn_btom.report`: figures, tables and ``summary.json`` in the results folder.
 
 Run folders are ``<runs>/<grid>/acc/<weather>-seed<k>`` and
@@ -21,8 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import shlex
 import subprocess
 import sys
@@ -36,9 +35,9 @@ import yaml
 from joblib import Parallel, delayed
 
 from dqn_btom import config as schema
-from dqn_btom import presets, runs
-from dqn_btom.controllers import BASELINES, baseline_assistants
-from dqn_btom.evaluate import EVAL_SEED_OFFSET, evaluate_policy
+from dqn_btom import machine, presets, runs
+from dqn_btom.controllers import BASELINES, ClassicalACCPolicy, baseline_assistants
+from dqn_btom.evaluate import EVAL_SEED_OFFSET, evaluate_policy, lead_safety, set_gap_tracking
 
 USE_BELIEF = (False, True)  # the paper's pixels-only assistant, and ours with the belief
 ACCS = ("learned", "classical")  # the ACC that drives in the ACCA: the grid's trained one, or the controller
@@ -105,6 +104,11 @@ def acca_dir(
 
 def baselines_path(root: Path, driver: str, weather: str, seed: int, acc: str = "learned") -> Path:
     return root / "baselines" / f"{driver}-{weather}{_kind(acc)}-seed{seed}.json"
+
+
+def ceiling_path(root: Path, weather: str) -> Path:
+    """The true-state classical controller on the learned ACC's actions, through the ACC's evaluation."""
+    return root / "baselines" / f"acc-classical-{weather}.json"
 
 
 def accs(grid: Grid) -> tuple[str, ...]:
@@ -194,6 +198,24 @@ def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[st
     return record
 
 
+def evaluate_control_ceiling(grid: Grid, weather: str, out: Path) -> dict[str, Any]:
+    """What the ACC's action set allows: the true-state ``ClassicalACCPolicy`` on the same ten actions
+    and 1 s holds, evaluated exactly as the learned ACC is (set-gap steps, braking leads)."""
+    cfg, plan = schema.compose_plan(
+        ["agent=acc", f"experiment={grid.experiment}", f"weather={weather}", *grid.overrides, *grid.acc]
+    )
+    config = plan.env_config
+    policy = ClassicalACCPolicy(config.accelerations, period=config.decision_period)
+    seed = grid.seeds[0] + EVAL_SEED_OFFSET
+    record = {
+        "tracking": set_gap_tracking(config, policy.act, seed=seed),
+        "lead_safety": lead_safety(config, policy.act, episodes=cfg.experiment.eval_episodes, seed=seed),
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(runs.finite(record), indent=2))
+    return record
+
+
 # ------------------------------------------------------------------------------ the pipeline
 def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -> dict[str, Any]:
     from dqn_btom import report
@@ -217,6 +239,8 @@ def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -
         for _, out in jobs:
             out.unlink(missing_ok=True)
     Parallel(n_jobs=grid.jobs)(delayed(evaluate_baselines)(o, out, grid.threads) for o, out in jobs)
+    for weather in grid.weathers:
+        evaluate_control_ceiling(grid, weather, ceiling_path(root, weather))
     wall = time.perf_counter() - started
     meta = {
         "grid": asdict(grid),
@@ -224,16 +248,21 @@ def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -
         "commands": commands,
         "wall_time_s": wall,
         "force": force,
-        "machine": f"{platform.machine()}, {_cores()} cores, Python {platform.python_version()}",
+        "machine": machine.describe(),
         "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
     summary = report.write(grid, root, results, meta)
+    _update_readme(summary, results)
     print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min)")
     return summary
 
 
-def _cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+def _update_readme(summary: dict[str, Any], results: Path) -> None:
+    """The project's own results (``results/``) also rewrite the README's results block."""
+    from dqn_btom import results_page
+
+    if results.resolve() == Path("results").resolve():
+        results_page.update_readme(summary, Path("README.md"))
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -253,7 +282,8 @@ def main(argv: Sequence[str] | None = None) -> None:
 
         root = (Path(args.runs) / grid.name).resolve()
         try:
-            report.write(grid, root, Path(args.results), {"grid": asdict(grid), "runs": str(root)})
+            summary = report.write(grid, root, Path(args.results), {"grid": asdict(grid), "runs": str(root)})
+            _update_readme(summary, Path(args.results))
         except FileNotFoundError as error:
             parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
         return

@@ -26,7 +26,16 @@ from torch.utils.tensorboard import SummaryWriter
 from dqn_btom import config as schema
 from dqn_btom import runs
 from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
-from dqn_btom.evaluate import EVAL_SEED_OFFSET, acc_metrics, acca_metrics, evaluate_policy
+from dqn_btom.evaluate import (
+    EVAL_SEED_OFFSET,
+    Policy,
+    acc_metrics,
+    acca_metrics,
+    evaluate_policy,
+    lead_safety,
+    set_gap_tracking,
+    tracking_score,
+)
 
 _GROUPS = ("agent", "weather", "lead", "driver", "backbone", "experiment")
 
@@ -133,10 +142,21 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
     run_dir.mkdir(parents=True, exist_ok=True)
     _save_config(resolved, key, inputs, run_dir)
     charts = EpisodeCharts(plan.agent, plan.frame_every)
+    score = None
+    if plan.agent == "acc":  # best.pt: the weights that hold the validation set gaps best
+        score = lambda agent: tracking_score(plan.env_config, _greedy(agent))  # noqa: E731
     trainer = Trainer(
-        plan.make_env, plan.dqn, plan.train, run_dir, on_step=charts.on_step, on_episode=charts.on_episode
+        plan.make_env,
+        plan.dqn,
+        plan.train,
+        run_dir,
+        on_step=charts.on_step,
+        on_episode=charts.on_episode,
+        score=score,
     )
     summary = trainer.run(resume=resume)
+    best = checkpoint.load(run_dir / "checkpoints" / "best.pt", required=("agent",))
+    trainer.agent.online.load_state_dict(best["agent"]["online"])  # what the ACCA and dqn-btom-eval use
     metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + EVAL_SEED_OFFSET)
     metrics.update({"global_step": summary["global_step"], "episodes_trained": summary["episodes"]})
     (run_dir / "metrics.json").write_text(_json(metrics))
@@ -153,9 +173,18 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
     return metrics
 
 
+def _greedy(agent: DQNAgent) -> Policy:
+    return lambda obs, _info: agent.act(obs, eval_mode=True)
+
+
 def _evaluate(agent: DQNAgent, plan: schema.Plan, episodes: int, seed: int) -> dict[str, Any]:
-    env = plan.make_env()
-    return evaluate_policy(env, lambda obs, _info: agent.act(obs, eval_mode=True), episodes, seed)
+    """The env's greedy metrics; for the ACC also how it holds stepped set gaps behind the paper's lead
+    and whether it collides behind braking leads."""
+    metrics = evaluate_policy(plan.make_env(), _greedy(agent), episodes, seed)
+    if plan.agent == "acc":
+        metrics["tracking"] = set_gap_tracking(plan.env_config, _greedy(agent), seed=seed)
+        metrics["lead_safety"] = lead_safety(plan.env_config, _greedy(agent), episodes=episodes, seed=seed)
+    return metrics
 
 
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")
@@ -186,7 +215,10 @@ def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]
     _, plan = schema.compose_plan([*recorded, *mine])
     state = checkpoint.load(path, required=("agent",))
     env = plan.make_env()
-    agent = DQNAgent(env.observation_space, env.action_space, plan.dqn, total_timesteps=1)
+    aux_outputs = int(state["agent"].get("aux_outputs", 0))
+    agent = DQNAgent(
+        env.observation_space, env.action_space, plan.dqn, total_timesteps=1, aux_outputs=aux_outputs
+    )
     try:
         agent.online.load_state_dict(state["agent"]["online"])
     except RuntimeError:

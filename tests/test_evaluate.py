@@ -2,9 +2,19 @@ import math
 
 import pytest
 
-from dqn_btom.envs import ACCAEnv
+from dqn_btom.controllers import ClassicalACCPolicy
+from dqn_btom.envs import ACCAEnv, ACCConfig
 from dqn_btom.envs.acca import DECREASE
-from dqn_btom.evaluate import acc_metrics, acca_metrics, evaluate_policy
+from dqn_btom.evaluate import (
+    SAFETY_LEADS,
+    TRACKING_SET_GAPS,
+    acc_metrics,
+    acca_metrics,
+    evaluate_policy,
+    lead_safety,
+    set_gap_tracking,
+    tracking_score,
+)
 
 
 def test_table1_fields_from_intervals():
@@ -35,3 +45,55 @@ def test_an_acca_evaluation_is_one_continuing_run():
     m = evaluate_policy(env, lambda obs, info: DECREASE, episodes=2, seed=0)
     assert m["episodes"] == 2
     assert env.set_gap == pytest.approx(5.0 - 6 * 0.2)  # the second episode went on from the first's gap
+
+
+# ------------------------------------------------------------------------------ the learned ACC's protocols
+def classical() -> tuple[ACCConfig, ClassicalACCPolicy]:
+    config = ACCConfig(initial_gap_range=(1.2, 7.0))
+    return config, ClassicalACCPolicy(config.accelerations, period=config.decision_period)
+
+
+def test_set_gap_tracking_tells_a_controller_that_holds_the_gap_from_one_that_holds_its_speed():
+    config, policy = classical()
+    held = set_gap_tracking(config, policy.act)
+    keep_speed = set_gap_tracking(config, lambda obs, info: config.accelerations.index(0.0))
+    assert [r["set_gap"] for r in held["rows"]] == list(TRACKING_SET_GAPS)
+    assert [r["starts"] for r in held["rows"]][:3] == [[2.2], [3.0], [4.0, 2.0]]  # one step either side
+    for row in held["rows"][:4]:  # measured: 0.04-0.08 s up to 4.4 s
+        assert row["error"] < 0.15 and abs(row["held"] - row["set_gap"]) < 0.15
+    for row in keep_speed["rows"]:  # it stays where it started, a step of 1 s away
+        assert row["error"] == pytest.approx(1.0, abs=0.02)
+    assert not any(r["collision"] for r in held["rows"])
+
+
+def test_a_handback_start_closes_in_below_the_floor_and_a_too_eager_acc_overshoots_it():
+    config, policy = classical()
+    rows = set_gap_tracking(config, policy.act, (1.2, 3.0), handback=(0.9, 1.5))["rows"]
+    assert [r["starts"] for r in rows] == [[2.2, 0.9], [4.0, 2.0]]  # only where g - 1 s is below the floor
+    assert rows[0]["error"] < 0.15  # measured: 0.05 s
+
+    def panic(obs, info):  # brakes as hard as it can whenever it is below the set gap
+        return 0 if info["gap"] < info["set_gap"] else policy.act(obs, info)
+
+    overshoot = set_gap_tracking(config, panic, (1.2,), handback=(0.9, 1.5))["rows"][0]  # measured: 0.23 s
+    assert overshoot["error"] > rows[0]["error"] + 0.1
+
+
+def test_a_drive_cut_short_by_a_collision_has_no_held_gap_and_scores_worst():
+    config, policy = classical()
+    throttle = len(config.accelerations) - 1
+    crashed = set_gap_tracking(config, lambda obs, info: throttle)
+    assert all(r["collision"] for r in crashed["rows"])
+    assert math.isinf(crashed["rows"][0]["error"])
+    assert tracking_score(config, lambda obs, info: throttle) < -10
+    assert tracking_score(config, policy.act) > -0.5
+
+
+def test_lead_safety_counts_collisions_behind_each_braking_lead():
+    config, policy = classical()
+    safe = lead_safety(config, policy.act, episodes=4, seed=0)
+    assert set(safe) == set(SAFETY_LEADS)
+    assert all(m["collision_rate"] == 0.0 for m in safe.values())  # the override brakes for any lead
+    keep_speed = lead_safety(config, lambda obs, info: config.accelerations.index(0.0), episodes=4, seed=0)
+    assert keep_speed["constant"]["collision_rate"] == 0.0
+    assert keep_speed["follow_leading_vehicle"]["collision_rate"] == 1.0  # it drives into the stopped lead

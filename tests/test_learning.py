@@ -7,7 +7,7 @@ import pytest
 from dqn_btom import config as schema
 from dqn_btom.controllers import FixedGapAssistant
 from dqn_btom.dqn import Trainer
-from dqn_btom.evaluate import EVAL_SEED_OFFSET, evaluate_policy
+from dqn_btom.evaluate import EVAL_SEED_OFFSET, evaluate_policy, set_gap_tracking
 
 pytestmark = pytest.mark.slow
 
@@ -31,6 +31,26 @@ def test_the_trained_acc_beats_a_random_policy(tmp_path):
     # measured: trained 5.08, random 2.56; the margin asks for 40% of that gap
     assert learned["mean_return"] > random["mean_return"] + 1.0
     assert learned["collision_rate"] < random["collision_rate"]
+
+
+def test_the_trained_acc_holds_two_set_gaps_apart_far_better_than_keeping_its_speed(tmp_path):
+    # agent=acc's own learner (affordance head, updates every second step) on a reduced preset: a
+    # 36x64 camera, a narrower backbone, 3,000 env steps; then the protocol at two set gaps
+    overrides = ["agent=acc", "experiment=paper", "experiment.total_timesteps=3000", "camera_size=[36,64]"]
+    agent, plan, cfg = trained(tmp_path, [*overrides, "backbone.width=16", "experiment.learning_starts=400"])
+    greedy = lambda obs, _: agent.act(obs, eval_mode=True)  # noqa: E731
+    hold_speed = plan.env_config.accelerations.index(0.0)
+    gaps = (2.4, 5.4)
+    learned = set_gap_tracking(plan.env_config, greedy, gaps, seed=cfg.seed + EVAL_SEED_OFFSET)
+    keep = set_gap_tracking(
+        plan.env_config, lambda obs, _: hold_speed, gaps, seed=cfg.seed + EVAL_SEED_OFFSET
+    )
+    print("held", [(r["set_gap"], round(r["held"], 2), round(r["error"], 2)) for r in learned["rows"]])
+    low, high = learned["rows"]
+    assert high["held"] - low["held"] > 2.0  # it holds them apart, as asked (3 s); measured: 3.2 s
+    for mine, baseline in zip(learned["rows"], keep["rows"], strict=True):
+        # keeping its speed stays where it started, 1 s off; measured: 0.17 s and 0.37 s against 1.0 s
+        assert mine["error"] < 0.5 * baseline["error"] and not mine["collision"]
 
 
 def test_the_trained_acca_beats_the_fixed_gap_for_the_aggressive_driver(tmp_path):

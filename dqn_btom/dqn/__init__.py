@@ -4,7 +4,7 @@ Nothing here knows about driving; the same code learns CartPole.
 """
 
 from dqn_btom.dqn.agent import DQNAgent, DQNConfig
-from dqn_btom.dqn.networks import NetworkConfig, QNetwork, count_macs, count_parameters
+from dqn_btom.dqn.networks import HeadConfig, NetworkConfig, QNetwork, count_macs, count_parameters
 from dqn_btom.dqn.replay import Batch, ReplayBuffer
 from dqn_btom.dqn.trainer import TrainConfig, Trainer, evaluate, train
 
@@ -12,6 +12,7 @@ __all__ = [
     "Batch",
     "DQNAgent",
     "DQNConfig",
+    "HeadConfig",
     "NetworkConfig",
     "QNetwork",
     "ReplayBuffer",

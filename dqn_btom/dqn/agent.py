@@ -6,6 +6,7 @@ It knows nothing of driving: the same agent learns CartPole from vectors and the
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -30,6 +31,11 @@ class DQNConfig:
     (DrQ's random shift, for any aspect ratio). ``precision="bfloat16"`` runs the networks under CPU
     autocast (weights, loss and optimiser stay float32): about 1.5x faster updates on CPUs with
     AVX512-BF16, at bfloat16's three significant digits.
+
+    ``aux_weight`` > 0 adds the mean squared error of the network's auxiliary head against the env's
+    ``info["aux_targets"]`` to the TD loss. ``relabel_fraction`` > 0 replays that share of each batch
+    under goals drawn from the goal's range, the reward recomputed by the env's ``compute_reward``
+    (for envs whose ``goal_key`` entry changes the reward only).
     """
 
     gamma: float = 0.99
@@ -50,6 +56,9 @@ class DQNConfig:
     n_step: int = 1
     augment_shift: int = 0
     precision: str = "float32"
+    aux_weight: float = 0.0
+    relabel_fraction: float = 0.0
+    relabel_future: float = 0.0
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
@@ -76,6 +85,11 @@ class DQNConfig:
                 raise ValueError(f"dqn.{key} must lie in [0, 1], got {getattr(self, key)}")
         if self.huber_delta <= 0 or self.max_grad_norm <= 0:
             raise ValueError("dqn.huber_delta and dqn.max_grad_norm must be positive")
+        if not (math.isfinite(self.aux_weight) and self.aux_weight >= 0):
+            raise ValueError(f"dqn.aux_weight must be a finite number >= 0, got {self.aux_weight}")
+        for key in ("relabel_fraction", "relabel_future"):
+            if not 0.0 <= getattr(self, key) <= 1.0:
+                raise ValueError(f"dqn.{key} must lie in [0, 1], got {getattr(self, key)}")
         if self.precision not in ("float32", "bfloat16"):
             raise ValueError(f"dqn.precision must be float32 or bfloat16, got {self.precision!r}")
 
@@ -97,6 +111,7 @@ class DQNAgent:
         config: DQNConfig,
         total_timesteps: int,
         seed: int = 0,
+        aux_outputs: int = 0,
     ) -> None:
         if not isinstance(action_space, gym.spaces.Discrete):
             raise TypeError(f"DQN needs a Discrete action space, got {type(action_space).__name__}")
@@ -104,7 +119,8 @@ class DQNAgent:
         self.n_actions = int(action_space.n)
         self.total_timesteps = total_timesteps
         torch.manual_seed(seed)
-        self.online = QNetwork(observation_space, self.n_actions, config.network)
+        self.aux_outputs = aux_outputs if config.aux_weight > 0 else 0
+        self.online = QNetwork(observation_space, self.n_actions, config.network, self.aux_outputs)
         self.target = copy.deepcopy(self.online).requires_grad_(False)
         # fused: one kernel for the whole update on CPU, measurably faster than the per-tensor loop
         self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.learning_rate, fused=True)
@@ -149,16 +165,17 @@ class DQNAgent:
         not_done = 1.0 - torch.from_numpy(batch.terminated).float()
         discount = torch.from_numpy(batch.discount)  # gamma^m for an m-step return (gamma for m = 1)
         with torch.no_grad(), self._autocast():
-            next_q = self.target(next_obs).float()
-            if c.double_dqn:  # the online net picks the action, the target net values it
-                best = self.online(next_obs).argmax(dim=1, keepdim=True)
-                next_value = next_q.gather(1, best).squeeze(1)
-            else:
-                next_value = next_q.max(dim=1).values
+            next_value = self._next_value(next_obs)
             td_target = reward + discount * not_done * next_value  # eq. (2): r + gamma max_a Q'(s', a)
         with self._autocast():
-            q = self.online(obs).float().gather(1, action[:, None]).squeeze(1)
-        loss = F.huber_loss(q, td_target, delta=c.huber_delta)
+            q_all, aux = self.online.forward_with_aux(obs)
+            q = q_all.float().gather(1, action[:, None]).squeeze(1)
+        loss = td_loss = F.huber_loss(q, td_target, delta=c.huber_delta)
+        metrics = {}
+        if aux is not None:  # auxiliary regression from the same image features
+            aux_loss = auxiliary_loss(aux.float(), batch)
+            loss = td_loss + c.aux_weight * aux_loss
+            metrics["losses/aux_loss"] = aux_loss.item()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(self.online.parameters(), c.max_grad_norm)
@@ -166,10 +183,26 @@ class DQNAgent:
         self.updates += 1
         self._update_target()
         return {
-            "losses/td_loss": loss.item(),
+            "losses/td_loss": td_loss.item(),
             "losses/q_values": q.mean().item(),
             "losses/grad_norm": grad_norm.item(),
+            **metrics,
         }
+
+    def _next_value(self, next_obs: dict[str, torch.Tensor] | torch.Tensor) -> torch.Tensor:
+        """max_a Q'(s', a) of eq. (2); with double DQN the online net picks the action, the target values
+        it. When the heads read only the affordances, one online perception pass serves both heads."""
+        if self.online.head_reads_affordances_only:
+            inputs, _ = self.online.head_inputs(next_obs)
+            next_q = self.target.head(inputs).float()
+            online_next = (lambda: self.online.head(inputs)) if self.config.double_dqn else None
+        else:
+            next_q = self.target(next_obs).float()
+            online_next = (lambda: self.online(next_obs)) if self.config.double_dqn else None
+        if online_next is None:
+            return next_q.max(dim=1).values
+        best = online_next().argmax(dim=1, keepdim=True)
+        return next_q.gather(1, best).squeeze(1)
 
     def _update_target(self) -> None:
         c = self.config
@@ -208,6 +241,7 @@ class DQNAgent:
             "rng": self.rng.bit_generator.state,
             "augment_rng": self.augment_generator.get_state(),
             "config": asdict(self.config),
+            "aux_outputs": self.aux_outputs,
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -224,6 +258,16 @@ class DQNAgent:
         self.steps, self.updates = int(state["steps"]), int(state["updates"])
         self.rng.bit_generator.state = state["rng"]
         self.augment_generator.set_state(state["augment_rng"])
+
+
+def auxiliary_loss(prediction: torch.Tensor, batch: Batch) -> torch.Tensor:
+    """Mean squared error against ``extras["aux_targets"]``, over the rows still under their own goal
+    (a target such as the gap error was recorded for that goal, not for a relabelled one)."""
+    error = (prediction - torch.from_numpy(batch.extras["aux_targets"])).square().mean(dim=1)
+    if batch.relabelled is None:
+        return error.mean()
+    kept = torch.from_numpy(~batch.relabelled).float()
+    return (error * kept).sum() / kept.sum().clamp(min=1.0)
 
 
 def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:

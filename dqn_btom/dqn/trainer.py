@@ -9,6 +9,7 @@ finished run is written where the run stopped, possibly mid-episode; resuming it
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -23,7 +24,7 @@ import torch
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
-from dqn_btom.dqn import checkpoint
+from dqn_btom.dqn import checkpoint, goals
 from dqn_btom.dqn.agent import DQNAgent, DQNConfig
 from dqn_btom.dqn.replay import ReplayBuffer
 
@@ -87,13 +88,22 @@ class Trainer:
         run_dir: str | Path,
         on_step: Callable[[dict[str, Any]], None] | None = None,
         on_episode: Callable[[dict[str, Any], SummaryWriter, int, gym.Env], None] | None = None,
+        score: Callable[[DQNAgent], float] | None = None,
     ) -> None:
         self.dqn, self.config, self.run_dir = dqn, config, Path(run_dir)
+        self.score = score  # what "best" means at each evaluation (higher is better); default: mean return
         torch.set_num_threads(config.threads)
         self.env = make_env()
         self.eval_env = make_env()
+        self.relabel = goals.relabelling(self.env, dqn)
+        extras = goals.replay_extras(self.env, dqn, config.seed)
         self.agent = DQNAgent(
-            self.env.observation_space, self.env.action_space, dqn, config.total_timesteps, config.seed
+            self.env.observation_space,
+            self.env.action_space,
+            dqn,
+            config.total_timesteps,
+            config.seed,
+            aux_outputs=extras.get("aux_targets", 0),
         )
         self.buffer = ReplayBuffer(
             dqn.buffer_size,
@@ -102,6 +112,7 @@ class Trainer:
             n_step=dqn.n_step,
             gamma=dqn.gamma,
             seed=config.seed,
+            extras=extras,
         )
         self.on_step = on_step  # called with every step's info
         self.on_episode = on_episode  # called at every episode end: (last info, writer, step, env)
@@ -109,6 +120,10 @@ class Trainer:
         self.episodes = 0
         self.evaluations: list[dict[str, float]] = []
         self.checkpoint_dir = self.run_dir / "checkpoints"
+
+    # ------------------------------------------------------------------------------ extras
+    def _step_extras(self, info: dict[str, Any]) -> dict[str, Any]:
+        return {k: info[k] for k in self.buffer.extra_keys}
 
     # ------------------------------------------------------------------------------ state
     def _state(self) -> dict[str, Any]:
@@ -124,7 +139,13 @@ class Trainer:
             "episodes": self.episodes,
             "evaluations": self.evaluations,
             "train_config": asdict(self.config),
+            "env_config": self._env_config(),
         }
+
+    def _env_config(self) -> dict[str, Any] | None:
+        """The env's own config (a dataclass), so a checkpoint says what it was trained on."""
+        config = getattr(self.env.unwrapped, "config", None)
+        return asdict(config) if dataclasses.is_dataclass(config) else None
 
     def save(self) -> None:
         checkpoint.save(self.checkpoint_dir / LAST, self._state())
@@ -166,8 +187,8 @@ class Trainer:
         writer = SummaryWriter(
             str(self.run_dir / "tensorboard"), purge_step=self.global_step + 1 if resumed else None
         )
-        obs, _ = self.env.reset() if resumed else self.env.reset(seed=c.seed)
-        self.buffer.start_episode(obs)
+        obs, info = self.env.reset() if resumed else self.env.reset(seed=c.seed)
+        self.buffer.start_episode(obs, self._step_extras(info))
         episode_return, episode_length = 0.0, 0
         next_checkpoint = (self.global_step // c.checkpoint_interval + 1) * c.checkpoint_interval
         next_eval = (self.global_step // c.eval_interval + 1) * c.eval_interval if c.eval_interval else None
@@ -183,14 +204,14 @@ class Trainer:
             next_obs, reward, terminated, truncated, info = self.env.step(action)
             self.global_step += 1
             bar.update(1)
-            self.buffer.add(action, float(reward), next_obs, terminated)
+            self.buffer.add(action, float(reward), next_obs, terminated, self._step_extras(info))
             episode_return += float(reward)
             episode_length += 1
             if self.on_step is not None:
                 self.on_step(info)
             if self.global_step > d.learning_starts and self.global_step % d.train_freq == 0:
                 for _ in range(d.gradient_steps):
-                    metrics = self.agent.update(self.buffer.sample(d.batch_size))
+                    metrics = self.agent.update(self.buffer.sample(d.batch_size, self.relabel))
                 if self.global_step % c.log_interval < d.train_freq:
                     for key, value in metrics.items():
                         writer.add_scalar(key, value, self.global_step)
@@ -211,8 +232,8 @@ class Trainer:
             if self.global_step >= next_checkpoint or stop:
                 next_checkpoint = (self.global_step // c.checkpoint_interval + 1) * c.checkpoint_interval
                 self.save()
-            obs, _ = self.env.reset()
-            self.buffer.start_episode(obs)
+            obs, info = self.env.reset()
+            self.buffer.start_episode(obs, self._step_extras(info))
             episode_return, episode_length = 0.0, 0
         bar.close()
         if not stop:
@@ -225,15 +246,27 @@ class Trainer:
         """Greedy evaluation on the eval env; keeps the best weights. True when the goal is reached."""
         returns = evaluate(self.eval_env, self.agent, self.config.eval_episodes, self.config.seed + 10_000)
         mean = float(np.mean(returns))
-        best = max((e["mean_return"] for e in self.evaluations), default=-np.inf)
+        score = mean if self.score is None else float(self.score(self.agent))
+        best = max((e["score"] for e in self.evaluations), default=-np.inf)
         self.evaluations.append(
-            {"step": self.global_step, "mean_return": mean, "std_return": float(np.std(returns))}
+            {
+                "step": self.global_step,
+                "mean_return": mean,
+                "std_return": float(np.std(returns)),
+                "score": score,
+            }
         )
         writer.add_scalar("eval/mean_return", mean, self.global_step)
-        if mean > best:
+        if self.score is not None:
+            writer.add_scalar("eval/score", score, self.global_step)
+        if score > best or not self.evaluations[:-1]:  # the first evaluation always writes best.pt
             checkpoint.save(
                 self.checkpoint_dir / BEST,
-                {"agent": self.agent.state_dict(), "global_step": self.global_step},
+                {
+                    "agent": self.agent.state_dict(),
+                    "global_step": self.global_step,
+                    "env_config": self._env_config(),
+                },
             )
         goal = self.config.stop_at_return
         return goal is not None and mean >= goal

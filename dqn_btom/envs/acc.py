@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -11,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from dqn_btom import presets
-from dqn_btom.world import World, WorldConfig, Zone
+from dqn_btom.world import World, WorldConfig, Zone, load_lead_profile
 
 
 @dataclass(frozen=True)
@@ -44,14 +45,28 @@ class ACCReward:
 
     def terms(self, zone: Zone, collided: bool, speed: float, gap: float, set_gap: float) -> dict[str, float]:
         """Each weighted, scaled term of the reward; their sum is the reward."""
-        gap_error = min(abs(gap - set_gap), self.gap_error_cap)
+        terms = self.batch_terms(zone, collided, speed, gap, set_gap)
+        return {name: float(value) for name, value in terms.items()}
+
+    def batch_terms(
+        self,
+        zone: np.ndarray | int,
+        collided: np.ndarray | bool,
+        speed: np.ndarray | float,
+        gap: np.ndarray | float,
+        set_gap: np.ndarray | float,
+    ) -> dict[str, np.ndarray]:
+        """:meth:`terms` for arrays of steps (zones as ``Zone`` integers): what replaying a step under
+        another set gap recomputes."""
+        zone, collided, speed = np.asarray(zone), np.asarray(collided, bool), np.asarray(speed, np.float64)
+        gap_error = np.minimum(np.abs(np.asarray(gap, np.float64) - set_gap), self.gap_error_cap)
         raw = {
-            "collision": -self.collision if collided else 0.0,
-            "green": self.green if zone is Zone.GREEN else 0.0,
-            "yellow": self.yellow if zone is Zone.YELLOW else 0.0,
-            "red": -self.red if zone is Zone.RED else 0.0,
+            "collision": np.where(collided, -self.collision, 0.0),
+            "green": np.where(zone == Zone.GREEN, self.green, 0.0),
+            "yellow": np.where(zone == Zone.YELLOW, self.yellow, 0.0),
+            "red": np.where(zone == Zone.RED, -self.red, 0.0),
             "speed": self.speed * speed * speed,
-            "alive": self.alive,
+            "alive": np.full(np.shape(gap_error), self.alive),
             "gap_tracking": self.gap_tracking * (self.gap_error_cap - gap_error),
         }
         return {name: self.scale * value for name, value in raw.items()}
@@ -70,7 +85,16 @@ class ACCConfig:
     set_gap: float | None = None
     set_gap_range: tuple[float, float] = (1.2, 7.0)
     initial_gap_range: tuple[float, float] | None = None  # None: the lead profile's initial distance
+    # with initial_gap_range: the ego starts this much faster than the lead (m/s, drawn uniformly), as
+    # when a driver hands back while still closing in; None: at the lead's speed
+    initial_closing_range: tuple[float, float] | None = None
     frame_stack: int = 1
+    # other lead presets (names or paths): each episode drives behind one drawn uniformly from these and
+    # the world's own lead, so an ACC meets braking and stopping leads while it learns
+    lead_mix: tuple[str, ...] = ()
+    # each episode starts this many s (drawn uniformly) into the lead's profile, so that a braking event
+    # late in a profile falls inside a short episode; None: at its start
+    lead_start_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         dyn = self.world.dynamics
@@ -95,6 +119,16 @@ class ACCConfig:
             raise ValueError(f"acc.set_gap must be positive, got {self.set_gap}")
         if self.frame_stack < 1:
             raise ValueError(f"acc.frame_stack must be >= 1, got {self.frame_stack}")
+        if (
+            self.lead_start_range is not None
+            and not 0 <= self.lead_start_range[0] <= self.lead_start_range[1]
+        ):
+            raise ValueError(
+                f"acc.lead_start_range must satisfy 0 <= low <= high, got {self.lead_start_range}"
+            )
+        closing = self.initial_closing_range
+        if closing is not None and not (all(map(math.isfinite, closing)) and closing[0] <= closing[1]):
+            raise ValueError(f"acc.initial_closing_range must satisfy low <= high, got {closing}")
         if (
             self.initial_gap_range is not None
             and not 0 < self.initial_gap_range[0] <= self.initial_gap_range[1]
@@ -125,10 +159,19 @@ class ACCEnv(gym.Env):
 
     Observation: ``image`` (HxWx3k uint8, the last k frames stacked on channels, newest last),
     ``speed`` (m/s) and ``set_gap`` (s). Terminated on collision; truncated at ``max_steps`` or
-    ``time_limit``. ``reset(options={"set_gap": g})`` fixes the set gap for one episode.
+    ``time_limit``. ``reset(options=...)`` may fix ``set_gap``, ``initial_distance``, ``ego_speed`` and
+    ``start_time`` (s into the lead's profile) for one episode.
+
+    The set gap is a goal: it changes the reward only, never the dynamics or the termination. So
+    ``info["achieved"]`` (gap, speed, collision) and :meth:`compute_reward` let a learner replay any
+    step under another set gap. ``info["aux_targets"]`` (``AUX_TARGETS``: the time gap up to 10 s, its
+    log, distance / 50 m, closing speed / 5 m/s, gap - set gap) are training targets for an auxiliary
+    head; no policy may act on them.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+    goal_key = "set_gap"
+    AUX_TARGETS = ("gap", "log_gap", "distance_50m", "closing_speed_5mps", "gap_error")
 
     def __init__(self, config: ACCConfig | Mapping[str, Any] | None = None, render_mode: str | None = None):
         if config is None:
@@ -142,6 +185,7 @@ class ACCEnv(gym.Env):
         self.config = config
         self.render_mode = render_mode
         self.world = World(config.world)
+        self._leads = (self.world.lead, *(load_lead_profile(lead) for lead in config.lead_mix))
         self._physics_steps = round(config.decision_period / config.world.dynamics.dt)
         cam = config.world.camera
         gap_low, gap_high = config.gap_bounds
@@ -158,6 +202,7 @@ class ACCEnv(gym.Env):
         self._scratch = np.zeros((cam.height, cam.width, 3), np.uint8)
         self.set_gap = config.set_gap if config.set_gap is not None else config.set_gap_range[0]
         self._steps = 0
+        self._start_time = 0.0
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -171,12 +216,22 @@ class ACCEnv(gym.Env):
             self.set_gap = self.config.set_gap
         else:
             self.set_gap = float(self.np_random.uniform(*self.config.set_gap_range))
-        distance = options.get("initial_distance")
+        if len(self._leads) > 1:
+            self.world.lead = self._leads[int(self.np_random.integers(len(self._leads)))]
+        start = options.get("start_time", 0.0)
+        if self.config.lead_start_range is not None and "start_time" not in options:
+            start = float(self.np_random.uniform(*self.config.lead_start_range))
+        distance, ego_speed = options.get("initial_distance"), options.get("ego_speed")
         if distance is None and self.config.initial_gap_range is not None:
-            # steady following at a random time gap (the ego at the lead's speed), not the paper's 15 m
+            # following at a random time gap (at the lead's speed unless closing), not the paper's 15 m
             gap = float(self.np_random.uniform(*self.config.initial_gap_range))
-            distance = max(gap * self.world.lead.initial_speed, 2.0)
-        self.world.reset(ego_speed=options.get("ego_speed"), initial_distance=distance)
+            lead_speed = self.world.lead.target_speed(start)
+            if self.config.initial_closing_range is not None and ego_speed is None:
+                closing = float(self.np_random.uniform(*self.config.initial_closing_range))
+                ego_speed = min(max(lead_speed + closing, 0.0), self.world.dynamics.max_speed)
+            distance = max(gap * (lead_speed if ego_speed is None else ego_speed), 2.0)
+        self.world.reset(ego_speed=ego_speed, initial_distance=distance, start_time=start)
+        self._start_time = start
         self._steps = 0
         frame = self.world.render(self.np_random, out=self._scratch)
         for k in range(self.config.frame_stack):  # the first frame fills the stack, as replay rebuilds it
@@ -195,9 +250,24 @@ class ACCEnv(gym.Env):
         )
         terminated = world.collided
         truncated = not terminated and (
-            self._steps >= self.config.max_steps or world.time >= self.config.time_limit - 1e-9
+            self._steps >= self.config.max_steps
+            or world.time - self._start_time >= self.config.time_limit - 1e-9
         )
         return self.observation(), float(sum(terms.values())), terminated, truncated, self._info(terms)
+
+    def compute_reward(self, achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """The reward of steps that ended in ``achieved`` rows (gap, speed, collision) under set gaps
+        ``goal`` (one per row): exactly :meth:`step`'s reward, vectorised."""
+        achieved = np.asarray(achieved, np.float64).reshape(-1, 3)
+        gap, speed, collided = achieved[:, 0], achieved[:, 1], achieved[:, 2] > 0.5
+        zone = self.config.world.zones.classify_many(gap)
+        goal = np.asarray(goal).reshape(-1)
+        return sum(self.config.reward.batch_terms(zone, collided, speed, gap, goal).values())
+
+    @staticmethod
+    def achieved_goal(achieved: np.ndarray) -> np.ndarray:
+        """The set gap that ``achieved`` rows (gap, speed, collision) meet exactly: their gap."""
+        return np.asarray(achieved)[..., :1]
 
     def capture_frame(self) -> None:
         """Render the newest frame into the stack (in place when there is no stack to shift)."""
@@ -232,4 +302,15 @@ class ACCEnv(gym.Env):
             "set_gap": self.set_gap,
             "time": world.time,
             "reward_terms": terms or {},
+            "achieved": np.array([world.time_gap, world.ego_speed, world.collided], np.float32),
+            "aux_targets": np.array(
+                [
+                    min(world.time_gap, 10.0),
+                    math.log(min(max(world.time_gap, 0.1), 10.0)),
+                    min(world.distance, 200.0) / 50.0,
+                    (world.lead_speed - world.ego_speed) / 5.0,
+                    min(max(world.time_gap - self.set_gap, -5.0), 5.0),
+                ],
+                np.float32,
+            ),
         }

@@ -141,7 +141,9 @@ class ACCAEnv(gym.Env):
         self.belief = BeliefFilter(config.belief)
         self.observer = InversePlanner(self.driver, self.belief)
         self.acc = (
-            LearnedACC(config.acc_checkpoint, self.acc_env) if config.acc_checkpoint else ClassicalACC()
+            LearnedACC(config.acc_checkpoint, self.acc_env, (config.gap_floor, config.gap_max))
+            if config.acc_checkpoint
+            else ClassicalACC()
         )
         cam = config.acc.world.camera
         observation = {

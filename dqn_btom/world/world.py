@@ -5,6 +5,7 @@ The ACC and the ACCA environments both drive this class; it holds no reward and 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -63,20 +64,27 @@ class World:
         self.camera = Camera(self.config.camera, self.weather)
         self.reset()
 
-    def reset(self, ego_speed: float | None = None, initial_distance: float | None = None) -> None:
-        """Start a new drive: the lead ``initial_distance`` ahead (its profile's by default)."""
+    def reset(
+        self, ego_speed: float | None = None, initial_distance: float | None = None, start_time: float = 0.0
+    ) -> None:
+        """Start a new drive: the lead ``initial_distance`` ahead (its profile's by default), at
+        ``start_time`` s of the lead's profile, driving the profile's speed for that time; the ego at the
+        lead's speed unless ``ego_speed`` says otherwise."""
+        if not (math.isfinite(start_time) and start_time >= 0):
+            raise ValueError(f"start time must be a finite number >= 0, got {start_time}")
         distance = self.lead.initial_distance if initial_distance is None else initial_distance
-        speed = self.lead.initial_speed if ego_speed is None else ego_speed
+        lead_speed = self.lead.target_speed(start_time) if start_time else self.lead.initial_speed
+        speed = lead_speed if ego_speed is None else ego_speed
         if distance <= 0:
             raise ValueError(f"initial distance must be positive, got {distance}")
         if not 0.0 <= speed <= self.dynamics.max_speed:
             raise ValueError(f"ego speed must lie in [0, {self.dynamics.max_speed}], got {speed}")
-        self.time = 0.0
+        self.time = float(start_time)
         self.ego_position = 0.0
         self.ego_speed = float(speed)
         self.ego_accel = 0.0
         self.lead_position = float(distance)
-        self.lead_speed = self.lead.initial_speed
+        self.lead_speed = lead_speed
         self.lead_accel = 0.0
         self.collided = False
 

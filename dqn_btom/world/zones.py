@@ -5,6 +5,8 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+import numpy as np
+
 
 class Zone(enum.IntEnum):
     """Where the lead vehicle sits, by time gap. Ordered from closest to farthest."""
@@ -39,10 +41,10 @@ class ZoneBounds:
             )
 
     def classify(self, time_gap: float) -> Zone:
-        if time_gap < self.red:
-            return Zone.RED
-        if time_gap < self.yellow:
-            return Zone.YELLOW
-        if time_gap <= self.green:
-            return Zone.GREEN
-        return Zone.FREE
+        return Zone(int(self.classify_many(np.asarray(time_gap))))
+
+    def classify_many(self, time_gaps: np.ndarray) -> np.ndarray:
+        """The zone (as its integer value) of each time gap: red below ``red``, yellow below ``yellow``,
+        green up to and including ``green``, free beyond."""
+        gaps = np.asarray(time_gaps, np.float64)
+        return (gaps >= self.red).astype(np.int64) + (gaps >= self.yellow) + (gaps > self.green)

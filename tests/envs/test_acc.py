@@ -63,6 +63,16 @@ def test_initial_gap_range_starts_each_episode_following_at_a_random_gap():
     assert ACCEnv().reset(seed=0)[1]["distance"] == pytest.approx(15.0)  # without it: the paper's 15 m
 
 
+def test_initial_closing_range_starts_the_ego_faster_or_slower_than_the_lead_at_the_drawn_gap():
+    env = ACCEnv({"initial_gap_range": [0.8, 1.0], "initial_closing_range": [-2.0, 2.0]})
+    starts = [env.reset(seed=s)[1] for s in range(20)]
+    closing = np.array([i["ego_speed"] - i["lead_speed"] for i in starts])
+    assert closing.min() >= -2.0 - 1e-6 and closing.max() <= 2.0 + 1e-6 and closing.std() > 0.5
+    assert all(0.8 - 1e-6 <= i["gap"] <= 1.0 + 1e-6 for i in starts)  # the time gap at the ego's speed
+    with pytest.raises(ValueError, match="initial_closing_range must satisfy"):
+        ACCEnv({"initial_closing_range": [1.0, float("nan")]})
+
+
 def test_the_gap_tracking_bonus_never_makes_a_step_worth_less_than_eq3_alone():
     env = ACCEnv({"set_gap": 2.0, "reward": {"gap_tracking": 20.0}})
     env.reset(seed=0, options={"initial_distance": 60.0})  # 7.5 s: far off the set gap

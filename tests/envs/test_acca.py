@@ -139,8 +139,23 @@ def test_the_acca_can_drive_a_trained_acc_checkpoint(tmp_path):
     driven = env.world.time - start  # 4 s, or less if the barely trained ACC ran into the lead
     assert len(chosen) == math.ceil(round(driven / 1.0, 6))  # one ACC decision per second driven
     assert len(chosen) >= 1
-    with pytest.raises(ValueError, match="does not fit this ACC env"):
-        ACCAEnv({"acc_checkpoint": str(tmp_path / "checkpoints" / "last.pt"), "acc": {"frame_stack": 2}})
+    checkpoint = str(tmp_path / "checkpoints" / "last.pt")
+    mismatches = [
+        ({"acc": {"frame_stack": 2}}, "trained with acc.frame_stack=1, this env has 2"),
+        (
+            {"acc": {"accelerations": [-3.5, 0.0, 2.0]}},
+            r"acc.accelerations=\[-3.5, -2.0.*this env has \[-3.5, 0.0, 2.0\]",
+        ),
+        ({"acc": {"world": {"camera": {"height": 36, "width": 64}}}}, "trained with acc.world.camera="),
+        ({"acc": {"decision_period": 0.5}}, "trained with acc.decision_period=1.0, this env has 0.5"),
+        (
+            {"acc": {"set_gap_range": [1.0, 8.0]}, "gap_floor": 1.0, "gap_max": 8.0},
+            r"trained on set gaps \[1.2, 7.0\] s; the assistant would set \[1.0, 8.0\] s",
+        ),
+    ]
+    for config, message in mismatches:  # each names both values, before any driving
+        with pytest.raises(ValueError, match=message):
+            ACCAEnv({"acc_checkpoint": checkpoint, **config})
 
 
 @pytest.mark.parametrize(

@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 
@@ -68,6 +70,19 @@ def test_bad_reset_fails_with_a_clear_line():
         world.reset(initial_distance=-1.0)
     with pytest.raises(ValueError, match="ego speed must lie in"):
         world.reset(ego_speed=-3.0)
+    for bad in (-1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="start time must be a finite number"):
+            world.reset(start_time=bad)
+
+
+def test_a_drive_may_start_later_in_the_lead_profile():
+    world = World(lead="follow_leading_vehicle")
+    world.reset(start_time=17.0)  # one second before the lead brakes for its stop
+    assert world.time == 17.0 and world.lead_speed == world.ego_speed == 10.0
+    world.hold(0.0, 60)
+    assert world.lead_braking and world.lead_speed < 10.0
+    world.reset(start_time=30.0)  # after the stop: both stand
+    assert world.lead_speed == world.ego_speed == 0.0
 
 
 def test_world_config_from_plain_data_validates_nested_sections():

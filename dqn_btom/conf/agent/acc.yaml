@@ -4,16 +4,25 @@ name: acc
 frame_stack: 1
 env:
   set_gap_range: [1.2, 7.0]      # a new set gap every episode, so the ACC learns to follow any of them
-  initial_gap_range: [1.2, 7.0]  # each episode starts following at a random gap, not only 15 m behind
+  initial_gap_range: [0.8, 7.0]  # each episode starts following at a random gap, some below the 1.2 s floor
+                                 # where the assistant's drivers hand back (docs/learned_acc.md)
   reward:
     scale: 0.01         # eq. (3)'s shape, Q-values of order 1: at scale 1 the Huber loss barely sees the -200
-    gap_tracking: 20.0  # +20 per s closer than 2 s to the set gap: outweighs eq. (3)'s pull to the green zone
+    gap_tracking: 60.0  # +60 per s closer than 2 s to the set gap: outweighs eq. (3)'s pull to the green zone
 
 dqn:
-  learning_rate: 3.0e-4
+  learning_rate: 1.0e-3
   gamma: 0.9           # a short horizon: the gap responds within seconds
   n_step: 3
   double_dqn: true
   batch_size: 32
+  train_freq: 2        # an update every second env step: twice the experience for the same updates
   target_update_interval: 200
   exploration_fraction: 0.3
+  aux_weight: 1.0      # regress gap, distance, closing speed and gap error from the image (the affordances)
+
+head:                  # the Q head reads the affordances, the speed and the set gap (README, "The learned ACC")
+  depth: 2
+  dueling: true
+  affordances: true
+  sees_image: false
