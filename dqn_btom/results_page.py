@@ -47,15 +47,24 @@ def _section(path: Path, title: str) -> list[str]:
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 
 
+def _wall_line(wall: Any, force: bool) -> str:
+    if not isinstance(wall, (int, float)):
+        return "- Wall time: not measured here."
+    what = (
+        "`dqn-btom-reproduce --force` from nothing to the results"
+        if force
+        else ("this `dqn-btom-reproduce`, which reused finished runs")
+    )
+    return f"- Wall time of {what}: {wall / 60:.1f} min."
+
+
 def headline(summary: dict[str, Any]) -> list[str]:
     """Where and how long it ran, and every target with its verdict and measured values."""
     wall = summary.get("wall_time_s")
     lines = [
         f"- Grid: `{summary.get('grid', {}).get('name', '—')}`; runs in `{summary.get('runs', '—')}`.",
         f"- Machine: {summary.get('machine', '—')}; finished {summary.get('finished_at', '—')}.",
-        f"- Wall time of `dqn-btom-reproduce` from nothing to the results: {wall / 60:.1f} min."
-        if isinstance(wall, (int, float))
-        else "- Wall time: not measured here.",
+        _wall_line(wall, bool(summary.get("force"))),
         "",
         "| target | met | measured |",
         "|---|---|---|",
