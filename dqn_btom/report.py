@@ -13,16 +13,14 @@ import json
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import yaml
 
 from dqn_btom import acc_report, results_page, runs
 from dqn_btom.controllers import BASELINES
-
-if TYPE_CHECKING:
-    from dqn_btom.reproduce import Grid
+from dqn_btom.grid import Grid, acc_dir, acca_dir, accs, baselines_path, ceiling_path
 
 # Table 1 of the paper (clear weather only).
 PAPER_TABLE1 = {
@@ -71,7 +69,6 @@ def _mean_std(values: list[float | None]) -> tuple[float, float]:
 def collect(grid: Grid, root: Path) -> dict[str, Any]:
     """Every run's metrics: ``acc[weather][seed]`` and ``acca[acc][weather][driver][assistant][seed]``
     (``acc``: the learned ACC or the classical one that drove the ACCA)."""
-    from dqn_btom.reproduce import acc_dir, acca_dir, accs, baselines_path
 
     acc = {
         w: {s: _read_json(acc_dir(root, w, s) / "metrics.json") for s in grid.seeds} for w in grid.weathers
@@ -131,8 +128,6 @@ def figure4(grid: Grid, root: Path, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from dqn_btom.reproduce import acc_dir
-
     fig, ax = plt.subplots(figsize=(7, 4))
     for weather in grid.weathers:
         _band(ax, _curves([acc_dir(root, weather, s) for s in grid.seeds]), weather.replace("_", " "))
@@ -152,8 +147,6 @@ def figure5(grid: Grid, root: Path, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from dqn_btom.reproduce import acca_dir
 
     fig, axes = plt.subplots(1, len(grid.weathers), figsize=(6 * len(grid.weathers), 4), squeeze=False)
     colors = {d: f"C{i}" for i, d in enumerate(grid.drivers)}
@@ -370,8 +363,6 @@ def wall_time_targets(meta: dict[str, Any]) -> dict[str, Any]:
 
 def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[str, Any]:
     """Write the results folder; returns the summary."""
-    from dqn_btom.reproduce import ceiling_path
-
     data = collect(grid, root)
     results.mkdir(parents=True, exist_ok=True)
     previous = results / "summary.json"

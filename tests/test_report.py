@@ -2,6 +2,7 @@ import math
 
 import pytest
 
+from dqn_btom.grid import Grid
 from dqn_btom.report import (
     ASSISTANTS_ON,
     PAPER_TABLE1,
@@ -11,7 +12,6 @@ from dqn_btom.report import (
     targets,
     wall_time_targets,
 )
-from dqn_btom.reproduce import Grid
 
 GRID = Grid("g", "quick", (0, 1), ("clear_noon", "wet_sunset"), ("aggressive", "conservative"))
 

@@ -9,8 +9,9 @@ from pathlib import Path
 import cv2
 import pytest
 
+from dqn_btom.grid import Grid, acc_dir, acca_dir
 from dqn_btom.report import LABELS
-from dqn_btom.reproduce import Grid, acc_dir, acca_dir, main, train_commands
+from dqn_btom.reproduce import main, train_commands
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 

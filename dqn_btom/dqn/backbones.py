@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import torch
 from torch import nn
 
-if TYPE_CHECKING:
-    from dqn_btom.dqn.networks import NetworkConfig
+
+class BackboneSize(Protocol):
+    """What a backbone reads of ``NetworkConfig`` (kept structural: networks.py imports this module)."""
+
+    backbone: str
+    width: int
+    entry_blocks: int
+    middle_blocks: int
 
 
 class SeparableConv(nn.Sequential):
@@ -53,7 +59,7 @@ class MiddleBlock(nn.Module):
         return x + self.body(x)
 
 
-def xception_lite(in_channels: int, config: NetworkConfig) -> tuple[nn.Module, int]:
+def xception_lite(in_channels: int, config: BackboneSize) -> tuple[nn.Module, int]:
     """A scaled-down Xception: stride-4 stem, entry blocks doubling width, middle blocks, exit, pooling.
 
     No BatchNorm: with a target network, running statistics would differ between the online and the
@@ -72,7 +78,7 @@ def xception_lite(in_channels: int, config: NetworkConfig) -> tuple[nn.Module, i
     return nn.Sequential(*layers), exit_channels
 
 
-def nature(in_channels: int, config: NetworkConfig, image_shape: tuple[int, int]) -> tuple[nn.Module, int]:
+def nature(in_channels: int, config: BackboneSize, image_shape: tuple[int, int]) -> tuple[nn.Module, int]:
     """Mnih et al. (2015): three convolutions and a flatten (its positional features are kept)."""
     net = nn.Sequential(
         nn.Conv2d(in_channels, 32, 8, stride=4),
@@ -94,7 +100,7 @@ BACKBONES = {"xception_lite": xception_lite, "nature": nature, "mlp": None}
 _MIN_IMAGE = {"nature": 36}
 
 
-def minimum_image_side(config: NetworkConfig) -> int:
+def minimum_image_side(config: BackboneSize) -> int:
     if config.backbone == "xception_lite":
         return 4 * 2**config.entry_blocks
     return _MIN_IMAGE.get(config.backbone, 1)

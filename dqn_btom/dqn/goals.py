@@ -14,8 +14,6 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from dqn_btom.dqn.agent import DQNConfig
-
 RewardFunction = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -48,9 +46,10 @@ class GoalRelabelling:
             raise ValueError("relabelling with future goals needs achieved_goal")
 
 
-def relabelling(env: gym.Env, dqn: DQNConfig) -> GoalRelabelling | None:
-    """The env's goal relabelling for ``dqn.relabel_fraction`` > 0 (one line if it has no goal)."""
-    if dqn.relabel_fraction <= 0:
+def relabelling(env: gym.Env, fraction: float, future: float) -> GoalRelabelling | None:
+    """The env's goal relabelling for ``dqn.relabel_fraction`` = ``fraction`` > 0 and
+    ``dqn.relabel_future`` = ``future`` (one line if the env has no goal)."""
+    if fraction <= 0:
         return None
     base = env.unwrapped
     key = getattr(base, "goal_key", None)
@@ -62,15 +61,16 @@ def relabelling(env: gym.Env, dqn: DQNConfig) -> GoalRelabelling | None:
         space.low,
         space.high,
         base.compute_reward,
-        dqn.relabel_fraction,
-        future=dqn.relabel_future,
+        fraction,
+        future=future,
         achieved_goal=getattr(base, "achieved_goal", None),
     )
 
 
-def replay_extras(env: gym.Env, dqn: DQNConfig, seed: int) -> dict[str, int]:
-    """The ``info`` vectors the replay must keep for ``dqn``, and their sizes (read off one reset)."""
-    needs = {"aux_targets": dqn.aux_weight > 0, "achieved": dqn.relabel_fraction > 0}
+def replay_extras(env: gym.Env, aux_weight: float, relabel_fraction: float, seed: int) -> dict[str, int]:
+    """The ``info`` vectors the replay must keep for ``dqn.aux_weight`` and ``dqn.relabel_fraction``, and
+    their sizes (read off one reset)."""
+    needs = {"aux_targets": aux_weight > 0, "achieved": relabel_fraction > 0}
     wanted = [key for key, needed in needs.items() if needed]
     if not wanted:
         return {}

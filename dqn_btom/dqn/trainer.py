@@ -95,8 +95,8 @@ class Trainer:
         torch.set_num_threads(config.threads)
         self.env = make_env()
         self.eval_env = make_env()
-        self.relabel = goals.relabelling(self.env, dqn)
-        extras = goals.replay_extras(self.env, dqn, config.seed)
+        self.relabel = goals.relabelling(self.env, dqn.relabel_fraction, dqn.relabel_future)
+        extras = goals.replay_extras(self.env, dqn.aux_weight, dqn.relabel_fraction, config.seed)
         self.agent = DQNAgent(
             self.env.observation_space,
             self.env.action_space,
