@@ -69,9 +69,29 @@ def _sweep_combinations(overrides: Sequence[str]) -> list[list[str]]:
     return [list(combo) for combo in itertools.islice(itertools.product(*choices), 64)]
 
 
-def validate(overrides: Sequence[str], prog: str) -> None:
+# Hydra's own flags that take a value (``--cfg job``, ``-cn config``): the value is not an override
+_FLAG_VALUES = {"--cfg", "-c", "--package", "-p", "--config-path", "-cp", "--config-name", "-cn",
+                "--config-dir", "-cd", "--experimental-rerun"}  # fmt: skip
+_INFO_TOPICS = {"all", "config", "defaults", "defaults-tree", "plugins", "searchpath"}  # ``--info [topic]``
+
+
+def task_overrides(argv: Sequence[str]) -> list[str]:
+    """The overrides of a Hydra command line: everything but its flags and the flags' values."""
+    task, skip = [], False
+    for i, arg in enumerate(argv):
+        if skip:
+            skip = False
+        elif arg.startswith("-"):
+            topic = argv[i + 1] if i + 1 < len(argv) else None
+            skip = arg in _FLAG_VALUES or (arg in ("--info", "-i") and topic in _INFO_TOPICS)
+        else:
+            task.append(arg)
+    return task
+
+
+def validate(argv: Sequence[str], prog: str) -> None:
     """Compose and build every run the command line asks for; exit 2 with one line on the first error."""
-    task = [o for o in overrides if not o.startswith("-")]
+    task = task_overrides(argv)
     try:
         for combo in _sweep_combinations(task):
             schema.compose_plan(combo)
@@ -201,7 +221,7 @@ def main() -> None:
 # ------------------------------------------------------------------------------ evaluation
 def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]:
     """Evaluate ``checkpoint=PATH`` on its run's config plus ``overrides``; returns (folder, metrics)."""
-    given = [o for o in overrides if not o.startswith("-")]
+    given = task_overrides(overrides)
     with initialize_config_module("dqn_btom.conf", version_base="1.3"):
         cfg = compose("config", overrides=given)
         if cfg.checkpoint is None:

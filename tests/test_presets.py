@@ -29,6 +29,8 @@ def test_build_accepts_valid_data_and_turns_lists_into_tuples():
         ({"rate": 1.0, "flag": 1}, "sample.flag: expected true or false"),
         ({"rate": 1.0, "pair": [1.0]}, "sample.pair: expected 2 values"),
         ({"rate": True}, "sample.rate: expected a number"),
+        ({"rate": float("nan")}, "sample.rate: expected a finite number, got nan"),
+        ({"rate": 1.0, "pair": [1.0, float("-inf")]}, "sample.pair: expected a finite number, got -inf"),
     ],
 )
 def test_build_rejects_bad_data_with_one_line(data, error):

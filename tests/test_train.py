@@ -12,6 +12,7 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from dqn_btom.report import scalars
+from dqn_btom.train import task_overrides
 
 QUICK = ["experiment=quick", "progress=false", "threads=1"]
 
@@ -107,6 +108,8 @@ def test_reuse_keeps_a_finished_run_and_retrains_when_the_config_changed(tmp_pat
         (["agent.dqn.gamma=1.5"], "dqn.gamma must lie in [0, 1]"),
         (["driver.tolerance=0"], "tolerance must be > 0"),
         (["agent=acca", "+agent.env.gap_floor=0.5"], "inside the red zone"),
+        (["agent.dqn.learning_rate=nan"], "agent.dqn.learning_rate: expected a finite number, got nan"),
+        (["agent=acc", "+agent.env.reward.green=inf"], "acc.reward.green: expected a finite number, got inf"),
     ],
 )
 def test_bad_config_fails_in_one_line_and_writes_nothing(tmp_path, args, message):
@@ -114,6 +117,13 @@ def test_bad_config_fails_in_one_line_and_writes_nothing(tmp_path, args, message
     assert result.returncode == 2
     assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+def test_hydras_own_flags_and_their_values_are_not_taken_for_overrides(tmp_path):
+    argv = ["--cfg", "job", "-m", "seed=1", "--info", "defaults", "-cn", "config", "--info", "weather=fog"]
+    assert task_overrides(argv) == ["seed=1", "weather=fog"]  # a bare --info takes no topic
+    result = run(tmp_path, "--cfg", "job", "seed=3", *QUICK)
+    assert "seed: 3" in result.stdout and list(tmp_path.iterdir()) == []  # printed, nothing trained
 
 
 @pytest.mark.slow

@@ -64,7 +64,7 @@ class DQNConfig:
     def __post_init__(self) -> None:
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"dqn.gamma must lie in [0, 1], got {self.gamma}")
-        if self.learning_rate <= 0:
+        if not self.learning_rate > 0:  # also refuses nan
             raise ValueError(f"dqn.learning_rate must be positive, got {self.learning_rate}")
         for key in (
             "batch_size",

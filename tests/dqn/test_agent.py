@@ -121,3 +121,9 @@ def test_wrong_action_space_is_refused():
 def test_bad_config_fails_clearly(key, value, error):
     with pytest.raises(ValueError, match=error):
         DQNConfig(**{key: value})
+
+
+@pytest.mark.parametrize("rate", [0.0, -1e-3, float("nan")])
+def test_a_learning_rate_that_is_not_positive_is_refused_in_the_python_api_too(rate):
+    with pytest.raises(ValueError, match="dqn.learning_rate must be positive"):
+        DQNConfig(learning_rate=rate)
