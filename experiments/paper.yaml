@@ -7,7 +7,7 @@ weathers: [clear_noon, wet_sunset]
 drivers: [aggressive, conservative]
 overrides: []
 # the ACC: 600 episodes of 15 s (9,000 env steps, an update every second step), best.pt chosen every
-# 1,000 steps on validation set gaps, checkpoints every 3,000 (README, "Deviations from the paper")
+# 1,000 steps on validation set gaps, checkpoints every 3,000 (docs/deviations.md)
 acc: [experiment.episodes=600, experiment.learning_starts=400, experiment.eval_interval=1000,
       experiment.checkpoint_interval=3000]
 acca: []

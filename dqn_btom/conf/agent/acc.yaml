@@ -1,5 +1,5 @@
 # The ACC: follow the lead from pixels (eq. 3), tracking the set gap the assistant chooses.
-# env: any ACCConfig key (reward, accelerations, ...). Why each setting: README, "Deviations from the paper".
+# env: any ACCConfig key (reward, accelerations, ...). Why each setting: docs/deviations.md.
 name: acc
 frame_stack: 1
 env:
@@ -21,7 +21,7 @@ dqn:
   exploration_fraction: 0.3
   aux_weight: 1.0      # regress gap, distance, closing speed and gap error from the image (the affordances)
 
-head:                  # the Q head reads the affordances, the speed and the set gap (README, "The learned ACC")
+head:                  # the Q head reads the affordances, the speed and the set gap (docs/learned_acc.md)
   depth: 2
   dueling: true
   affordances: true

@@ -1,6 +1,6 @@
 # The ACC assistant: suggest +0.2 s / -0.2 s / keep to suit the driver (eq. 4).
 # acc_checkpoint: a trained ACC's checkpoint; null drives with the classical ACC.
-# Why these learner settings: README, "Deviations from the paper".
+# Why these learner settings: docs/deviations.md.
 name: acca
 acc_checkpoint: null
 use_belief: true
