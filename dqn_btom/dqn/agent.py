@@ -194,15 +194,13 @@ class DQNAgent:
         it. When the heads read only the affordances, one online perception pass serves both heads."""
         if self.online.head_reads_affordances_only:
             inputs, _ = self.online.head_inputs(next_obs)
-            next_q = self.target.head(inputs).float()
-            online_next = (lambda: self.online.head(inputs)) if self.config.double_dqn else None
+            online, target = self.online.head, self.target.head
         else:
-            next_q = self.target(next_obs).float()
-            online_next = (lambda: self.online(next_obs)) if self.config.double_dqn else None
-        if online_next is None:
+            inputs, online, target = next_obs, self.online, self.target
+        next_q = target(inputs).float()
+        if not self.config.double_dqn:
             return next_q.max(dim=1).values
-        best = online_next().argmax(dim=1, keepdim=True)
-        return next_q.gather(1, best).squeeze(1)
+        return next_q.gather(1, online(inputs).argmax(dim=1, keepdim=True)).squeeze(1)
 
     def _update_target(self) -> None:
         c = self.config

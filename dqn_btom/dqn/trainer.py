@@ -247,7 +247,8 @@ class Trainer:
         returns = evaluate(self.eval_env, self.agent, self.config.eval_episodes, self.config.seed + 10_000)
         mean = float(np.mean(returns))
         score = mean if self.score is None else float(self.score(self.agent))
-        best = max((e["score"] for e in self.evaluations), default=-np.inf)
+        # a run resumed from before scores were recorded scored by its mean return
+        best = max((e.get("score", e["mean_return"]) for e in self.evaluations), default=-np.inf)
         self.evaluations.append(
             {
                 "step": self.global_step,
