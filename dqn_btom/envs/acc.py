@@ -165,13 +165,13 @@ class ACCEnv(gym.Env):
     The set gap is a goal: it changes the reward only, never the dynamics or the termination. So
     ``info["achieved"]`` (gap, speed, collision) and :meth:`compute_reward` let a learner replay any
     step under another set gap. ``info["aux_targets"]`` (``AUX_TARGETS``: the time gap up to 10 s, its
-    log, distance / 50 m, closing speed / 5 m/s, gap - set gap) are training targets for an auxiliary
-    head; no policy may act on them.
+    log, distance / 50 m, opening speed (lead - ego) / 5 m/s, gap - set gap) are training targets for an
+    auxiliary head; no policy may act on them.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
     goal_key = "set_gap"
-    AUX_TARGETS = ("gap", "log_gap", "distance_50m", "closing_speed_5mps", "gap_error")
+    AUX_TARGETS = ("gap", "log_gap", "distance_50m", "opening_speed_5mps", "gap_error")
 
     def __init__(self, config: ACCConfig | Mapping[str, Any] | None = None, render_mode: str | None = None):
         if config is None:

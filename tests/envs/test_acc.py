@@ -70,7 +70,11 @@ def test_initial_closing_range_starts_the_ego_faster_or_slower_than_the_lead_at_
     assert closing.min() >= -2.0 - 1e-6 and closing.max() <= 2.0 + 1e-6 and closing.std() > 0.5
     assert all(0.8 - 1e-6 <= i["gap"] <= 1.0 + 1e-6 for i in starts)  # the time gap at the ego's speed
     with pytest.raises(ValueError, match="initial_closing_range must satisfy"):
+        ACCEnv({"initial_closing_range": [2.0, 1.0]})
+    with pytest.raises(ValueError, match="initial_closing_range: expected a finite number"):
         ACCEnv({"initial_closing_range": [1.0, float("nan")]})
+    with pytest.raises(ValueError, match="initial_closing_range must satisfy"):
+        ACCConfig(initial_closing_range=(1.0, float("nan")))  # the Python API, past the config parser
 
 
 def test_the_gap_tracking_bonus_never_makes_a_step_worth_less_than_eq3_alone():
