@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: venv test test-fast lint format bench tensorboard reproduce reproduce-quick clean
+.PHONY: venv test test-fast lint format bench tensorboard mutation reproduce reproduce-quick clean
 
 venv: $(STAMP)
 
@@ -22,8 +22,8 @@ test-fast: $(STAMP)
 	$(PY) -m pytest -m "not slow"
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check dqn_btom tests
-	$(VENV)/bin/ruff format --check dqn_btom tests
+	$(VENV)/bin/ruff check dqn_btom tests tools
+	$(VENV)/bin/ruff format --check dqn_btom tests tools
 
 format: $(STAMP)
 	$(VENV)/bin/ruff format dqn_btom tests
@@ -31,6 +31,12 @@ format: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/dqn-btom-bench
+
+# Mutation testing of the core (docs/mutation.md): about 15 minutes on 2 cores, not part of `make test`.
+mutation: $(STAMP)
+	rm -rf mutants
+	OMP_NUM_THREADS=1 $(VENV)/bin/mutmut run --max-children 2
+	$(PY) tools/mutation_report.py | tee mutants/report.md
 
 tensorboard: $(STAMP)
 	$(VENV)/bin/tensorboard --logdir runs --host 127.0.0.1
@@ -44,4 +50,4 @@ reproduce-quick: $(STAMP)
 	$(VENV)/bin/dqn-btom-reproduce --grid experiments/quick.yaml --results results-quick $(if $(FORCE),--force)
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache renders results-quick
+	rm -rf $(VENV) .pytest_cache .ruff_cache renders results-quick mutants

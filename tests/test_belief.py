@@ -1,9 +1,12 @@
+import math
+import re
+
 import numpy as np
 import pytest
 
 from dqn_btom.belief import BeliefConfig, BeliefFilter, InversePlanner
 from dqn_btom.controllers import FixedGapAssistant
-from dqn_btom.drivers import NONE, DriverModel, load_driver
+from dqn_btom.drivers import ACCELERATE, BRAKE, NONE, DriverModel, load_driver
 from dqn_btom.envs import ACCAEnv
 from dqn_btom.world import load_weather
 
@@ -93,3 +96,114 @@ def test_posterior_mean_within_0_3_s_after_at_most_5_interventions(weather, thet
         assert not (terminated or truncated)
     print(f"theta {theta} in {weather}: posterior mean {info['belief_mean']:.2f} +- {info['belief_std']:.2f}")
     assert abs(info["belief_mean"] - theta) <= 0.3
+
+
+# --------------------------------------------------------------------------- by hand, on three points
+GRID3 = BeliefConfig(low=1.0, high=3.0, step=1.0, drift=0.0)
+
+
+def choice_by_hand(perceived: float, theta: float, tolerance: float, beta: float) -> list[float]:
+    """P(none, brake, accelerate): utilities 0, -d - 1, d - 1 with d = (perceived - theta) / tolerance."""
+    d = (perceived - theta) / tolerance
+    weights = [math.exp(beta * u) for u in (0.0, -d - 1.0, d - 1.0)]
+    return [w / sum(weights) for w in weights]
+
+
+def noisy_choice_by_hand(
+    gap: float, theta: float, sigma: float, tolerance: float, beta: float
+) -> list[float]:
+    """E over the perception noise xi ~ N(0, 1) of the choice at perceived gap * exp(sigma xi), by a
+    fine trapezoid rule (the model uses Gauss-Hermite nodes)."""
+    xi = np.linspace(-8.0, 8.0, 8001)
+    density = np.exp(-0.5 * xi**2) / math.sqrt(2 * math.pi)
+    rows = np.array([choice_by_hand(gap * math.exp(sigma * x), theta, tolerance, beta) for x in xi])
+    return list(np.trapezoid(rows * density[:, None], xi, axis=0))
+
+
+def test_the_inverse_planner_is_bayes_rule_on_a_three_point_grid_computed_by_hand():
+    clear = load_weather("clear_noon")
+    driver = load_driver({"tolerance": 0.5, "rationality": 2.0, "perception_noise": 0.0, "release_band": 1.0})
+    model = DriverModel(driver, clear)
+    assert model.sigma == 0.0  # clear noon: full visibility, so no perception noise at all
+    planner = InversePlanner(model, BeliefFilter(GRID3))
+    np.testing.assert_allclose(planner.belief.grid, [1.0, 2.0, 3.0])
+    planner.observe_action(2.4, NONE)  # quiet at 2.4 s
+    planner.observe_action(1.5, BRAKE)  # braked at 1.5 s
+    planner.observe_release(2.2)  # handed back at 2.2 s
+    spread = math.sqrt(1.0 / 3.0 + 1e-6)  # the release band, uniform: band^2 / 3
+    posterior = []
+    for theta in (1.0, 2.0, 3.0):
+        quiet = choice_by_hand(2.4, theta, 0.5, 2.0)[NONE]
+        brake = choice_by_hand(1.5, theta, 0.5, 2.0)[BRAKE]
+        release = math.exp(-0.5 * ((2.2 - theta) / spread) ** 2) / spread
+        posterior.append(quiet * brake * release / 3.0)
+    posterior = np.array(posterior) / sum(posterior)
+    np.testing.assert_allclose(planner.belief.probabilities, posterior, rtol=1e-9)
+    assert planner.belief.mean == pytest.approx(posterior @ [1.0, 2.0, 3.0], rel=1e-9)
+
+
+def test_the_observer_integrates_the_unseen_perception_noise():
+    wet = load_weather("wet_sunset")
+    driver = load_driver({"tolerance": 0.5, "rationality": 2.0, "perception_noise": 0.05})
+    model = DriverModel(driver, wet)
+    assert model.sigma == pytest.approx(0.05 + driver.perception_noise_visibility * (1 - wet.visibility))
+    planner = InversePlanner(model, BeliefFilter(GRID3))
+    planner.observe_action(2.6, ACCELERATE)
+    posterior = np.array(
+        [noisy_choice_by_hand(2.6, theta, model.sigma, 0.5, 2.0)[ACCELERATE] for theta in (1.0, 2.0, 3.0)]
+    )
+    np.testing.assert_allclose(planner.belief.probabilities, posterior / posterior.sum(), rtol=1e-4)
+    spread = np.sqrt((np.array([1.0, 2.0, 3.0]) * model.sigma) ** 2 + driver.release_band**2 / 3 + 1e-6)
+    np.testing.assert_allclose(model.release_spread(np.array([1.0, 2.0, 3.0])), spread, rtol=1e-12)
+
+
+def test_predict_is_the_random_walk_sum_of_eq1_by_hand():
+    belief = BeliefFilter(BeliefConfig(low=1.0, high=3.0, step=1.0, drift=1.0))
+    belief.update(np.log([0.7, 0.2, 0.1]))
+    belief.predict()
+    grid = [1.0, 2.0, 3.0]
+    expected = np.zeros(3)
+    for j, s in enumerate(grid):  # P(s' | s) = N(s'; s, drift) normalised over the grid's s'
+        column = np.array([math.exp(-0.5 * (t - s) ** 2) for t in grid])
+        expected += column / column.sum() * [0.7, 0.2, 0.1][j]
+    np.testing.assert_allclose(belief.probabilities, expected, rtol=1e-12)
+
+
+def test_the_summary_is_the_mean_std_and_entropy_of_the_posterior():
+    belief = BeliefFilter(GRID3)
+    p = np.array([0.5, 0.3, 0.2])
+    belief.update(np.log(p))
+    mean = p @ [1.0, 2.0, 3.0]
+    std = math.sqrt(p @ (np.array([1.0, 2.0, 3.0]) - mean) ** 2)
+    np.testing.assert_allclose(belief.summary(), [mean, std, -(p * np.log(p)).sum()], rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("config", "message"),
+    [
+        ({"low": 0.0}, "belief grid needs 0 < low < high, got low=0.0, high=8.0"),
+        ({"low": 3.0, "high": 3.0}, "belief grid needs 0 < low < high, got low=3.0, high=3.0"),
+        ({"step": 0.0}, "belief step must lie in (0, high - low), got 0.0"),
+        ({"low": 1.0, "high": 3.0, "step": 2.0}, "belief step must lie in (0, high - low), got 2.0"),
+        ({"low": 1.0, "high": 3.0, "step": 3.5}, "belief step must lie in (0, high - low), got 3.5"),
+        ({"drift": -0.1}, "belief drift must be >= 0, got -0.1"),
+    ],
+)
+def test_a_bad_belief_grid_is_refused_in_one_line(config, message):
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        BeliefConfig(**config)
+
+
+def test_without_drift_predict_leaves_the_belief_as_it_was():
+    belief = BeliefFilter(BeliefConfig(low=1.0, high=3.0, step=1.0, drift=0.0))
+    belief.update(np.log([0.7, 0.2, 0.1]))
+    for _ in range(3):
+        belief.predict()
+    np.testing.assert_allclose(belief.probabilities, [0.7, 0.2, 0.1], rtol=1e-12)
+
+
+def test_a_vanishing_belief_names_the_cause():
+    with pytest.raises(
+        FloatingPointError, match="^the belief vanished: an observation had zero likelihood everywhere$"
+    ):
+        BeliefFilter().update(np.full(BeliefFilter().grid.shape, -np.inf))

@@ -5,32 +5,48 @@ import numpy as np
 import pytest
 
 from dqn_btom import config as schema
-from dqn_btom.controllers import FixedGapAssistant
+from dqn_btom.controllers import baseline_assistants
 from dqn_btom.dqn import Trainer
+from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP
 from dqn_btom.evaluate import EVAL_SEED_OFFSET, evaluate_policy, set_gap_tracking
 
 pytestmark = pytest.mark.slow
 
 
-def trained(tmp_path, overrides):
-    cfg, plan = schema.compose_plan([*overrides, "progress=false", "threads=2"])
+def trained(tmp_path, overrides, threads=2):
+    cfg, plan = schema.compose_plan([*overrides, "progress=false", f"threads={threads}"])
     trainer = Trainer(plan.make_env, plan.dqn, plan.train, tmp_path)
     trainer.run()
     return trainer.agent, plan, cfg
 
 
-def test_the_trained_acc_beats_a_random_policy(tmp_path):
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_trained_acc_beats_random_and_every_constant_acceleration(tmp_path, seed):
     overrides = ["agent=acc", "experiment=paper", "experiment.total_timesteps=1500", "camera_size=[36,64]"]
-    agent, plan, cfg = trained(tmp_path, [*overrides, "backbone.width=16", "seed=0"])
-    episodes, seed = 20, cfg.seed + EVAL_SEED_OFFSET
-    learned = evaluate_policy(plan.make_env(), lambda obs, _: agent.act(obs, eval_mode=True), episodes, seed)
+    agent, plan, cfg = trained(tmp_path, [*overrides, "backbone.width=16", f"seed={seed}"], threads=1)
+    episodes, eval_seed = 10, cfg.seed + EVAL_SEED_OFFSET
+    greedy = lambda obs, _: agent.act(obs, eval_mode=True)  # noqa: E731
+    learned = evaluate_policy(plan.make_env(), greedy, episodes, eval_seed)
     rng = np.random.default_rng(0)
     env = plan.make_env()
-    random = evaluate_policy(env, lambda obs, _: int(rng.integers(env.action_space.n)), episodes, seed)
-    print(f"ACC mean return: trained {learned['mean_return']:.3f}, random {random['mean_return']:.3f}")
-    # measured: trained 5.08, random 2.56; the margin asks for 40% of that gap
-    assert learned["mean_return"] > random["mean_return"] + 1.0
-    assert learned["collision_rate"] < random["collision_rate"]
+    random = evaluate_policy(env, lambda obs, _: int(rng.integers(env.action_space.n)), episodes, eval_seed)
+    constants = [
+        evaluate_policy(plan.make_env(), lambda obs, _, a=a: a, episodes, eval_seed)
+        for a in range(env.action_space.n)
+    ]
+    best_return = max(c["mean_return"] for c in constants)
+    best_error = min(c["rms_gap_error"] for c in [*constants, random])
+    print(
+        f"seed {seed}: return trained {learned['mean_return']:.2f}, best constant {best_return:.2f}, "
+        f"random {random['mean_return']:.2f}; RMS gap error trained {learned['rms_gap_error']:.2f}, "
+        f"best baseline {best_error:.2f}"
+    )
+    # measured (seeds 0 / 1 / 2): return 15.4 / 17.3 / 16.6 against the best constant's 5.6 / 7.7 / 7.2
+    # (random 5.3 / 3.4 / 1.7); RMS gap error 1.63 / 0.93 / 0.74 against the best baseline's 3.29 / 2.83
+    # / 2.85; no collision
+    assert learned["mean_return"] > best_return + 5.0
+    assert learned["rms_gap_error"] < 0.7 * best_error
+    assert learned["collision_rate"] <= 0.1
 
 
 def test_the_trained_acc_holds_two_set_gaps_apart_far_better_than_keeping_its_speed(tmp_path):
@@ -53,19 +69,36 @@ def test_the_trained_acc_holds_two_set_gaps_apart_far_better_than_keeping_its_sp
         assert mine["error"] < 0.5 * baseline["error"] and not mine["collision"]
 
 
-def test_the_trained_acca_beats_the_fixed_gap_for_the_aggressive_driver(tmp_path):
+# a driver preferring 3 s, whom no constant suggestion serves from the 5 s start: keeping 5 s is 2 s
+# off, always decreasing ends at the 1.2 s floor, always increasing at 7 s
+MIDDLE_DRIVER = "driver.preferred_gap=3.0"
+
+
+def acca_success(tmp_path, seed: int) -> dict[str, float]:
     # the classical ACC drives (agent.acc_checkpoint=null) so that only the assistant learns here
-    overrides = [
-        "agent=acca",
-        "driver=aggressive",
-        "experiment=paper",
-        "camera_size=[36,64]",
-        "backbone.width=16",
-    ]
-    agent, plan, cfg = trained(tmp_path, [*overrides, "experiment.total_timesteps=600", "seed=0"])
-    episodes, seed = 10, cfg.seed + EVAL_SEED_OFFSET
-    learned = evaluate_policy(plan.make_env(), lambda obs, _: agent.act(obs, eval_mode=True), episodes, seed)
-    fixed = evaluate_policy(plan.make_env(), FixedGapAssistant().act, episodes, seed)
-    print(f"ACCA success rate: trained {learned['success_rate']:.1%}, fixed 5 s {fixed['success_rate']:.1%}")
-    # measured: trained 78.7%, fixed 5 s 0.0% (the aggressive driver wants 0.9 s)
-    assert learned["success_rate"] > fixed["success_rate"] + 0.5
+    overrides = ["agent=acca", MIDDLE_DRIVER, "experiment=paper", "camera_size=[36,64]", "backbone.width=16"]
+    agent, plan, cfg = trained(tmp_path, [*overrides, "experiment.total_timesteps=1500", f"seed={seed}"], 1)
+    episodes, eval_seed = 10, cfg.seed + EVAL_SEED_OFFSET
+    c = plan.make_env().unwrapped.config
+    policies = {
+        "trained": lambda obs, _: agent.act(obs, eval_mode=True),
+        "belief_greedy": baseline_assistants(c.gap_floor, c.gap_max, c.gap_step)["belief_greedy"].act,
+        **{f"constant {a}": lambda obs, _, a=a: a for a in (INCREASE, DECREASE, KEEP)},
+    }
+    return {
+        name: evaluate_policy(plan.make_env(), policy, episodes, eval_seed)["success_rate"]
+        for name, policy in policies.items()
+    }
+
+
+def test_the_trained_acca_serves_a_driver_no_constant_suggestion_serves(tmp_path):
+    rates = [acca_success(tmp_path / str(seed), seed) for seed in (0, 1, 2)]
+    for seed, rate in enumerate(rates):
+        print(f"seed {seed}: ACCA success " + ", ".join(f"{k} {v:.1%}" for k, v in rate.items()))
+    # measured (seeds 0 / 1 / 2): trained 93.3% / 92.7% / 48.0%, the best constant 3.3% / 2.7% / 2.0%,
+    # belief-greedy 95.3% / 94.7% / 94.0%
+    for rate in rates:
+        best_constant = max(v for k, v in rate.items() if k.startswith("constant"))
+        assert rate["trained"] > best_constant + 0.3
+    mean = lambda key: np.mean([r[key] for r in rates])  # noqa: E731
+    assert mean("trained") >= 0.7 * mean("belief_greedy")  # measured: 82% of it

@@ -1,16 +1,17 @@
 """End-to-end runs of dqn-btom-train / dqn-btom-eval through Hydra, in subprocesses (quick preset)."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+import yaml
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from dqn_btom.dqn import checkpoint
+from dqn_btom.drivers import load_driver
 from dqn_btom.report import scalars
 from dqn_btom.train import task_overrides
 
@@ -144,8 +145,31 @@ def test_a_multirun_sweep_names_each_run_by_its_overrides(tmp_path, launcher):
     runs = sorted(p.name for p in sweep.iterdir() if p.is_dir())
     assert len(runs) == 8
     assert "agent=acca,driver=aggressive,experiment=quick,seed=0,weather=clear_noon" in runs
-    for name in runs:
-        assert json.loads((sweep / name / "metrics.json").read_text())["success_rate"] >= 0.0
+    for name in runs:  # each run trained what its name says, and evaluated it
+        asked = dict(pair.split("=") for pair in name.split(","))
+        record = yaml.safe_load((sweep / name / "config.yaml").read_text())
+        assert record["choices"]["driver"] == asked["driver"]
+        assert record["choices"]["weather"] == asked["weather"]
+        assert record["config"]["driver"]["preferred_gap"] == load_driver(asked["driver"]).preferred_gap
+        assert record["config"]["seed"] == int(asked["seed"])
+        metrics = json.loads((sweep / name / "metrics.json").read_text())
+        assert metrics["success_rate"] + metrics["fail_rate"] == pytest.approx(1.0)
+
+
+# Runs dqn-btom-train and SIGKILLs it right after it wrote the first last.pt past step 60: the same point
+# on every machine, however fast (no polling race, no deadline).
+KILLED_AFTER_A_CHECKPOINT = """
+import os, signal, sys
+from dqn_btom.dqn import checkpoint
+save = checkpoint.save
+def save_then_die(path, payload):
+    save(path, payload)
+    if str(path).endswith("last.pt") and int(payload["global_step"]) >= 60:
+        os.kill(os.getpid(), signal.SIGKILL)
+checkpoint.save = save_then_die
+from dqn_btom.train import main
+main()
+"""
 
 
 @pytest.mark.slow
@@ -160,35 +184,19 @@ def test_a_killed_run_resumes_from_its_last_checkpoint(tmp_path):
         "threads=1",
         f"hydra.run.dir={run_dir}",
     ]
-    code = "from dqn_btom.train import main; main()"
-    process = subprocess.Popen(
-        [sys.executable, "-c", code, *args],
+    killed = subprocess.run(
+        [sys.executable, "-c", KILLED_AFTER_A_CHECKPOINT, *args],
         cwd=tmp_path,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        capture_output=True,
+        timeout=600,
     )
-    last = run_dir / "checkpoints" / "last.pt"
-    deadline = time.time() + 300
-    while (
-        not (last.exists() and last.stat().st_mtime > 0 and _written_steps(last) >= 60)
-        and time.time() < deadline
-    ):
-        time.sleep(0.2)
-    os.kill(process.pid, signal.SIGKILL)
-    process.wait()
-    assert not (run_dir / "metrics.json").exists(), "the run finished before it could be killed"
+    assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
+    assert not (run_dir / "metrics.json").exists()
+    written = int(checkpoint.load(run_dir / "checkpoints" / "last.pt")["global_step"])
+    assert 60 <= written < 60 * 6  # killed part-way
     run(tmp_path, *args, "resume=true")
     summary = json.loads((run_dir / "train_summary.json").read_text())
     assert summary["global_step"] == 60 * 6 and summary["episodes"] == 60
     assert json.loads((run_dir / "metrics.json").read_text())["episodes"] == 2
     episodes = scalars(run_dir, "charts/episodic_length")
     assert [step for step, _ in episodes] == [6 * (k + 1) for k in range(60)]  # continuous, no gap, no repeat
-
-
-def _written_steps(path: Path) -> int:
-    from dqn_btom.dqn import checkpoint
-
-    try:
-        return int(checkpoint.load(path)["global_step"])
-    except (ValueError, FileNotFoundError):
-        return 0

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from dqn_btom.envs.acc import ACCConfig, ACCEnv, ACCReward
-from dqn_btom.envs.acca import ACCAConfig, ACCAEnv, ACCAReward
+from dqn_btom.envs.acc import ACCConfig, ACCEnv
+from dqn_btom.envs.acca import ACCAConfig, ACCAEnv
+from dqn_btom.envs.rewards import ACCAReward, ACCReward
 
 ACC_ID = "dqn_btom/ACC-v0"
 ACCA_ID = "dqn_btom/ACCA-v0"

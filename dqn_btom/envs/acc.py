@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -12,64 +12,8 @@ import numpy as np
 from gymnasium import spaces
 
 from dqn_btom import presets
-from dqn_btom.world import World, WorldConfig, Zone, load_lead_profile
-
-
-@dataclass(frozen=True)
-class ACCReward:
-    """Weights of eq. (3)'s named terms, plus our gap-tracking term and an overall scale.
-
-    r = scale * (collision * r_coll + green * r_green + yellow * r_yellow + red * r_red + speed * v^2
-    + alive + gap_tracking * (gap_error_cap - min(|tau - tau_set|, gap_error_cap))), r_coll = -1 on
-    collision, r_green = r_yellow = +1 and r_red = -1 while the lead is in that zone. ``gap_tracking = 0``
-    gives eq. (3) as printed. The tracking term is a bonus that falls off linearly with the gap error,
-    never a penalty: a penalty per step would make ending the episode by a collision pay.
-    """
-
-    collision: float = 200.0
-    green: float = 10.0
-    yellow: float = 1.0
-    red: float = 10.0
-    speed: float = 0.2
-    alive: float = 0.1
-    gap_tracking: float = 0.0
-    gap_error_cap: float = 2.0
-    scale: float = 1.0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            if getattr(self, f.name) < 0:
-                raise ValueError(
-                    f"reward.{f.name} must be >= 0 (signs are in the terms), got {getattr(self, f.name)}"
-                )
-
-    def terms(self, zone: Zone, collided: bool, speed: float, gap: float, set_gap: float) -> dict[str, float]:
-        """Each weighted, scaled term of the reward; their sum is the reward."""
-        terms = self.batch_terms(zone, collided, speed, gap, set_gap)
-        return {name: float(value) for name, value in terms.items()}
-
-    def batch_terms(
-        self,
-        zone: np.ndarray | int,
-        collided: np.ndarray | bool,
-        speed: np.ndarray | float,
-        gap: np.ndarray | float,
-        set_gap: np.ndarray | float,
-    ) -> dict[str, np.ndarray]:
-        """:meth:`terms` for arrays of steps (zones as ``Zone`` integers): what replaying a step under
-        another set gap recomputes."""
-        zone, collided, speed = np.asarray(zone), np.asarray(collided, bool), np.asarray(speed, np.float64)
-        gap_error = np.minimum(np.abs(np.asarray(gap, np.float64) - set_gap), self.gap_error_cap)
-        raw = {
-            "collision": np.where(collided, -self.collision, 0.0),
-            "green": np.where(zone == Zone.GREEN, self.green, 0.0),
-            "yellow": np.where(zone == Zone.YELLOW, self.yellow, 0.0),
-            "red": np.where(zone == Zone.RED, -self.red, 0.0),
-            "speed": self.speed * speed * speed,
-            "alive": np.full(np.shape(gap_error), self.alive),
-            "gap_tracking": self.gap_tracking * (self.gap_error_cap - gap_error),
-        }
-        return {name: self.scale * value for name, value in raw.items()}
+from dqn_btom.envs.rewards import ACCReward
+from dqn_btom.world import World, WorldConfig, load_lead_profile
 
 
 @dataclass(frozen=True)
@@ -97,6 +41,13 @@ class ACCConfig:
     lead_start_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
+        numbers = [self.decision_period, self.time_limit, *self.set_gap_range, *self.accelerations]
+        for value in (self.set_gap, self.initial_gap_range, self.lead_start_range):
+            numbers += [] if value is None else list(np.atleast_1d(value))
+        if not all(map(math.isfinite, numbers)):  # nan passes every range check below written as x <= 0
+            raise ValueError(
+                f"acc: every number must be finite, got {[v for v in numbers if not math.isfinite(v)]}"
+            )
         dyn = self.world.dynamics
         if len(self.accelerations) < 2:
             raise ValueError("acc.accelerations needs at least two actions")

@@ -31,34 +31,11 @@ from dqn_btom.controllers import ConstantTimeGapController
 from dqn_btom.drivers import NONE, DriverConfig, DriverModel, load_driver
 from dqn_btom.envs.acc import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import ClassicalACC, LearnedACC
+from dqn_btom.envs.rewards import ACCAReward
 from dqn_btom.world import Zone
 
 INCREASE, DECREASE, KEEP = 0, 1, 2  # the paper's three suggestions
 _DRIVER_CONTROL = ConstantTimeGapController(gain_space=0.4, gain_speed=0.6)  # a human closing in by hand
-
-
-@dataclass(frozen=True)
-class ACCAReward:
-    """Our reading of eq. (4), by named terms (DESIGN.md, "The ACCA task").
-
-    r = scale * (-collision [on collision] - disagreement * |tau_set - tau_revealed| [the driver
-    drove the ego with the lead in the yellow or green zone] + accepted [no intervention: eq. 4's
-    r_diff = 10 for "no difference"] + speed * v_mean + alive)
-    """
-
-    collision: float = 200.0
-    disagreement: float = 1.0
-    accepted: float = 10.0
-    speed: float = 0.2
-    alive: float = 0.1
-    scale: float = 1.0
-
-    def __post_init__(self) -> None:
-        for name in self.__dataclass_fields__:
-            if getattr(self, name) < 0:
-                raise ValueError(
-                    f"acca.reward.{name} must be >= 0 (signs are in the terms), got {getattr(self, name)}"
-                )
 
 
 @dataclass(frozen=True)
@@ -81,6 +58,9 @@ class ACCAConfig:
     use_belief: bool = False
 
     def __post_init__(self) -> None:
+        for key in ("interval", "gap_step", "initial_set_gap", "gap_floor", "gap_max"):
+            if not math.isfinite(getattr(self, key)):  # nan passes every check below written as x <= 0
+                raise ValueError(f"acca.{key} must be a finite number, got {getattr(self, key)}")
         red = self.acc.world.zones.red
         if self.gap_floor < red:
             raise ValueError(f"acca.gap_floor {self.gap_floor} lies inside the red zone (< {red} s)")
@@ -116,6 +96,14 @@ class ACCAConfig:
         if isinstance(data.get("reward"), Mapping):
             data["reward"] = presets.build(ACCAReward, data["reward"], "acca.reward")
         return presets.build(cls, data, "acca")
+
+
+def shielded_set_gap(set_gap: float, action: int, config: ACCAConfig) -> float:
+    """The shield: the set gap after ``action``, whatever the policy asks kept in [gap_floor, gap_max]
+    (rounded to the microsecond so that steps of 0.2 s do not accumulate float error, and rounded before
+    the clip so that the rounding cannot step outside a bound with more than six decimals)."""
+    change = {INCREASE: config.gap_step, DECREASE: -config.gap_step, KEEP: 0.0}[action]
+    return min(max(round(set_gap + change, 6), config.gap_floor), config.gap_max)
 
 
 class ACCAEnv(gym.Env):
@@ -197,15 +185,13 @@ class ACCAEnv(gym.Env):
                 f"action must be 0 (+{self.config.gap_step} s), 1 (-{self.config.gap_step} s) "
                 f"or 2 (keep), got {action!r}"
             )
-        change = {INCREASE: self.config.gap_step, DECREASE: -self.config.gap_step, KEEP: 0.0}[int(action)]
-        # The shield: whatever the policy asks, the set gap stays in the safe range.
-        self.set_gap = round(min(max(self.set_gap + change, self.config.gap_floor), self.config.gap_max), 6)
+        self.set_gap = shielded_set_gap(self.set_gap, int(action), self.config)
         self.acc_env.set_gap = self.set_gap
         self.belief.predict()
         outcome = self._drive_interval()
         self._steps += 1
         self.world.render(self.np_random, out=self._frame)
-        terms = self._reward_terms(outcome)
+        terms = self.config.reward.interval_terms(outcome, self.set_gap, self.world.time_gap)
         terminated = outcome["collision"]
         truncated = not terminated and self._steps >= self.config.max_steps
         return (
@@ -280,24 +266,6 @@ class ACCAEnv(gym.Env):
             "min_gap_acc": min_gap_acc,
             "interventions": interventions,
         }
-
-    def _reward_terms(self, outcome: dict[str, Any]) -> dict[str, float]:
-        r = self.config.reward
-        disagreement = 0.0
-        # eq. (4): r_colorzone * r_driver = 1 when the driver drove the ego in the yellow or green zone
-        if outcome["intervened"] and outcome["driver_zones"] & {Zone.YELLOW, Zone.GREEN}:
-            reference = (
-                outcome["revealed_gap"] if math.isfinite(outcome["revealed_gap"]) else self.world.time_gap
-            )
-            disagreement = -r.disagreement * abs(self.set_gap - reference)
-        raw = {
-            "collision": -r.collision if outcome["collision"] else 0.0,
-            "disagreement": disagreement,
-            "accepted": 0.0 if outcome["intervened"] else r.accepted,
-            "speed": r.speed * outcome["mean_speed"],
-            "alive": r.alive,
-        }
-        return {name: r.scale * value for name, value in raw.items()}
 
     # ------------------------------------------------------------------------------ run state
     def state_dict(self) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""Longitudinal point-mass dynamics of the ego and the lead vehicle (DESIGN.md, "The world")."""
+"""Longitudinal point-mass dynamics of the ego and the lead vehicle (docs/tasks.md)."""
 
 from __future__ import annotations
 

@@ -134,3 +134,24 @@ def test_with_an_affordance_head_the_td_target_reads_the_online_perception():
     metrics = agent.update(batch)
     expected = torch.nn.functional.huber_loss(q, expected_target).item()
     assert metrics["losses/td_loss"] == pytest.approx(expected, rel=1e-5)
+
+
+def test_the_auxiliary_loss_is_the_mean_squared_error_over_the_rows_under_their_own_goal():
+    prediction = torch.tensor([[1.0, 2.0], [0.0, 0.0], [3.0, -1.0]])
+    targets = np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 1.0]], np.float32)
+    empty = np.zeros((3, 1), np.float32)
+    batch = Batch(
+        empty,
+        np.zeros(3, np.int64),
+        np.zeros(3, np.float32),
+        empty,
+        np.zeros(3, bool),
+        np.ones(3, np.float32),
+        extras={"aux_targets": targets},
+    )
+    per_row = [(1 + 4) / 2, (1 + 1) / 2, (4 + 4) / 2]
+    assert auxiliary_loss(prediction, batch).item() == pytest.approx(np.mean(per_row))
+    batch.relabelled = np.array([True, True, False])  # one row kept: its own error, not half of it
+    assert auxiliary_loss(prediction, batch).item() == pytest.approx(per_row[2])
+    batch.relabelled = np.array([True, True, True])
+    assert auxiliary_loss(prediction, batch).item() == 0.0

@@ -1,7 +1,10 @@
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F  # noqa: N812
 
 from dqn_btom.dqn.agent import DQNAgent, DQNConfig, linear_schedule, random_shift
 from dqn_btom.dqn.networks import NetworkConfig
@@ -75,23 +78,76 @@ def test_hard_target_copy_every_c_updates_and_polyak_averaging():
     torch.testing.assert_close(weights(soft.target), expected)
 
 
-def test_double_dqn_uses_the_online_argmax():
-    double = agent(double_dqn=True)
-    metrics = double.update(constant_batch(0.0, False))
-    assert set(metrics) == {"losses/td_loss", "losses/q_values", "losses/grad_norm"}
-    assert all(np.isfinite(v) for v in metrics.values())
-
-
-def test_gradient_norm_is_clipped():
-    a = agent(max_grad_norm=0.01, learning_rate=1.0)
-    before = [p.detach().clone() for p in a.online.parameters()]
-    a.update(constant_batch(1000.0, True))
-    moved = torch.sqrt(
-        sum(((p.detach() - b) ** 2).sum() for p, b in zip(a.online.parameters(), before, strict=True))
+def random_batch(n: int = 64, seed: int = 0) -> Batch:
+    rng = np.random.default_rng(seed)
+    return Batch(
+        rng.uniform(-1, 1, (n, 2)).astype(np.float32),
+        rng.integers(0, 3, n),
+        rng.normal(0, 1, n).astype(np.float32),
+        rng.uniform(-1, 1, (n, 2)).astype(np.float32),
+        rng.random(n) < 0.3,
+        np.full(n, 0.9, np.float32),
     )
-    assert (
-        moved < 5.0
-    )  # Adam's first step moves each weight by about lr; the clip keeps the grad direction sane
+
+
+def chosen_q(a: DQNAgent, batch: Batch) -> torch.Tensor:
+    with torch.no_grad():
+        q = a.online(torch.from_numpy(batch.obs))
+    return q[torch.arange(len(batch.action)), torch.from_numpy(batch.action)]
+
+
+def td_targets_by_hand(a: DQNAgent, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
+    """The Double-DQN target r + g Q'(s', argmax_a Q(s', a)) and the vanilla r + g max_a Q'(s', a)."""
+    with torch.no_grad():
+        next_obs = torch.from_numpy(batch.next_obs)
+        online_next, target_next = a.online(next_obs), a.target(next_obs)
+    assert (online_next.argmax(1) != target_next.argmax(1)).sum() >= 10, "the nets must disagree"
+    keep = torch.from_numpy(batch.discount) * torch.from_numpy(~batch.terminated).float()
+    reward = torch.from_numpy(batch.reward)
+    double = reward + keep * target_next[torch.arange(len(reward)), online_next.argmax(1)]
+    return double, reward + keep * target_next.max(1).values
+
+
+@pytest.mark.parametrize("double_dqn", [True, False])
+def test_the_td_loss_is_against_the_double_or_the_vanilla_target_computed_by_hand(double_dqn):
+    a = agent(double_dqn=double_dqn, huber_delta=100.0)  # Huber = MSE / 2 here: every error counts
+    torch.manual_seed(1)
+    with torch.no_grad():  # a target net that disagrees with the online one about the best action
+        for p in a.target.parameters():
+            p.add_(torch.randn_like(p))
+    batch = random_batch()
+    q = chosen_q(a, batch)
+    double, vanilla = td_targets_by_hand(a, batch)
+    expected = F.huber_loss(q, double if double_dqn else vanilla, delta=100.0).item()
+    other = F.huber_loss(q, vanilla if double_dqn else double, delta=100.0).item()
+    assert abs(expected - other) > 0.05 * expected  # the two targets are told apart
+    assert a.update(batch)["losses/td_loss"] == pytest.approx(expected, rel=1e-5)
+
+
+def test_the_huber_delta_sets_where_the_loss_turns_linear():
+    batch = constant_batch(50.0, True)
+    losses = {delta: agent(huber_delta=delta).update(batch)["losses/td_loss"] for delta in (1.0, 2.0)}
+    error = 50.0 - chosen_q(agent(), batch).mean().item()  # the same weights: the same seed
+    for delta, loss in losses.items():
+        assert loss == pytest.approx(delta * (abs(error) - 0.5 * delta), rel=1e-4)
+
+
+def test_the_gradient_is_clipped_to_max_grad_norm_and_keeps_its_direction():
+    batch = constant_batch(1000.0, True)
+    free, clipped = agent(max_grad_norm=1e12), agent(max_grad_norm=0.01)
+    norms = {name: a.update(batch)["losses/grad_norm"] for name, a in (("free", free), ("clip", clipped))}
+    grad = lambda a: torch.cat([p.grad.flatten() for p in a.online.parameters()])  # noqa: E731
+    assert norms["free"] == pytest.approx(norms["clip"]) and norms["free"] > 1.0  # reported before the clip
+    assert grad(free).norm().item() == pytest.approx(norms["free"], rel=1e-4)
+    assert grad(clipped).norm().item() == pytest.approx(0.01, rel=1e-3)
+    torch.testing.assert_close(grad(clipped), grad(free) * (0.01 / norms["free"]), rtol=1e-3, atol=1e-9)
+
+
+def test_the_q_values_metric_is_the_mean_q_of_the_actions_taken():
+    a = agent()
+    batch = random_batch()
+    before = chosen_q(a, batch).mean().item()
+    assert a.update(batch)["losses/q_values"] == pytest.approx(before, rel=1e-5)
 
 
 def test_random_shift_handles_non_square_images_and_shifts_content():
@@ -112,18 +168,173 @@ def test_wrong_action_space_is_refused():
 @pytest.mark.parametrize(
     ("key", "value", "error"),
     [
-        ("gamma", 1.5, "gamma"),
-        ("tau", 0.0, "tau"),
-        ("batch_size", 0, "batch_size"),
-        ("exploration_final", -0.1, "exploration_final"),
+        ("gamma", 1.01, "dqn.gamma must lie in [0, 1], got 1.01"),
+        ("gamma", -0.01, "dqn.gamma must lie in [0, 1], got -0.01"),
+        ("tau", 0.0, "dqn.tau must lie in (0, 1], got 0.0"),
+        ("tau", 1.01, "dqn.tau must lie in (0, 1], got 1.01"),
+        *[(key, 0, f"dqn.{key} must be >= 1, got 0") for key in ("batch_size", "buffer_size", "train_freq")],
+        *[(key, 0, f"dqn.{key} must be >= 1, got 0") for key in ("gradient_steps", "target_update_interval")],
+        ("n_step", 0, "dqn.n_step must be >= 1, got 0"),
+        ("learning_starts", -1, "dqn.learning_starts and dqn.augment_shift must be >= 0"),
+        ("augment_shift", -1, "dqn.learning_starts and dqn.augment_shift must be >= 0"),
+        ("exploration_initial", 1.01, "dqn.exploration_initial must lie in [0, 1], got 1.01"),
+        ("exploration_final", -0.1, "dqn.exploration_final must lie in [0, 1], got -0.1"),
+        ("exploration_fraction", 1.5, "dqn.exploration_fraction must lie in [0, 1], got 1.5"),
+        ("huber_delta", 0.0, "dqn.huber_delta and dqn.max_grad_norm must be positive"),
+        ("max_grad_norm", 0.0, "dqn.huber_delta and dqn.max_grad_norm must be positive"),
+        ("aux_weight", float("nan"), "dqn.aux_weight must be a finite number >= 0, got nan"),
+        ("aux_weight", float("inf"), "dqn.aux_weight must be a finite number >= 0, got inf"),
+        ("aux_weight", -1.0, "dqn.aux_weight must be a finite number >= 0, got -1.0"),
+        ("relabel_fraction", 1.5, "dqn.relabel_fraction must lie in [0, 1], got 1.5"),
+        ("relabel_future", -0.5, "dqn.relabel_future must lie in [0, 1], got -0.5"),
+        ("precision", "float16", "dqn.precision must be float32 or bfloat16, got 'float16'"),
     ],
 )
 def test_bad_config_fails_clearly(key, value, error):
-    with pytest.raises(ValueError, match=error):
+    with pytest.raises(ValueError, match=f"^{re.escape(error)}$"):
         DQNConfig(**{key: value})
+
+
+@pytest.mark.parametrize(
+    "edge",
+    [
+        {"gamma": 0.0},
+        {"gamma": 1.0},
+        {"tau": 1.0},
+        {"batch_size": 1, "buffer_size": 1, "train_freq": 1, "gradient_steps": 1, "n_step": 1},
+        {"target_update_interval": 1, "learning_starts": 0, "augment_shift": 0},
+        {"exploration_initial": 0.0, "exploration_final": 1.0, "exploration_fraction": 0.0},
+        {"exploration_initial": 1.0, "exploration_final": 0.0, "exploration_fraction": 1.0},
+        {"aux_weight": 0.0, "relabel_fraction": 0.0, "relabel_future": 1.0},
+        {"relabel_fraction": 1.0, "relabel_future": 0.0, "precision": "bfloat16"},
+        {"huber_delta": 1e-6, "max_grad_norm": 1e-6},
+    ],
+)
+def test_every_range_includes_its_edges(edge):
+    assert DQNConfig(**edge)  # each bound is inclusive where the docstring says so
+
+
+def test_random_shift_crops_an_edge_padded_image_at_every_offset():
+    pad, h, w = 2, 5, 7
+    images = torch.randint(0, 256, (400, h, w, 3), generator=torch.Generator().manual_seed(1)).to(torch.uint8)
+    shifted = random_shift(images, pad, torch.Generator().manual_seed(0)).numpy()
+    offsets = set()
+    for image, out in zip(images.numpy(), shifted, strict=True):
+        padded = np.pad(image, ((pad, pad), (pad, pad), (0, 0)), mode="edge")  # edge pixels repeated
+        found = [
+            (dy, dx)
+            for dy in range(2 * pad + 1)
+            for dx in range(2 * pad + 1)
+            if np.array_equal(padded[dy : dy + h, dx : dx + w], out)
+        ]
+        assert found, "every output is a crop of the edge-padded image"
+        offsets.add(found[0])
+    assert len(offsets) == (2 * pad + 1) ** 2  # every offset, rows and columns drawn independently
+
+
+def test_random_shift_draws_from_its_own_generator_only():
+    images = torch.arange(2 * 6 * 10 * 3).remainder(251).to(torch.uint8).view(2, 6, 10, 3)
+    first = random_shift(images, 2, torch.Generator().manual_seed(5))
+    torch.manual_seed(123)  # the global generator must not matter
+    torch.rand(7)
+    second = random_shift(images, 2, torch.Generator().manual_seed(5))
+    assert torch.equal(first, second)
 
 
 @pytest.mark.parametrize("rate", [0.0, -1e-3, float("nan")])
 def test_a_learning_rate_that_is_not_positive_is_refused_in_the_python_api_too(rate):
     with pytest.raises(ValueError, match="dqn.learning_rate must be positive"):
         DQNConfig(learning_rate=rate)
+
+
+def test_a_checkpoint_of_another_config_names_every_key_that_differs():
+    saved = agent(gamma=0.5, batch_size=16).state_dict()
+    with pytest.raises(
+        ValueError,
+        match=r"^checkpoint was made with a different DQN config \(differs in: batch_size, gamma\)$",
+    ):
+        agent().load_state_dict(saved)
+
+
+def test_the_schedule_is_flat_for_no_duration_and_starts_at_its_start_for_one_step():
+    assert linear_schedule(1.0, 0.1, 0, 0) == 0.1 and linear_schedule(1.0, 0.1, 0, 5) == 0.1
+    assert linear_schedule(1.0, 0.0, 1, 0) == 1.0 and linear_schedule(1.0, 0.0, 1, 1) == 0.0
+
+
+def test_each_exploratory_act_is_one_step_of_the_schedule():
+    a = agent(exploration_fraction=0.1)  # epsilon from 1.0 to 0.05 over 100 steps
+    for _ in range(50):
+        a.act(np.zeros(2, np.float32))
+    assert a.steps == 50 and a.epsilon == pytest.approx(0.525)
+    assert a.state_dict()["epsilon"] == pytest.approx(0.525)  # recorded for inspection
+
+
+def test_the_default_seed_is_zero_and_the_target_net_is_frozen():
+    default = DQNAgent(VECTOR, gym.spaces.Discrete(3), DQNConfig(network=MLP), total_timesteps=10)
+    obs = np.ones((1, 2), np.float32)
+    np.testing.assert_array_equal(default.q_values(obs), agent().q_values(obs))
+    assert not any(p.requires_grad for p in default.target.parameters())
+
+
+def test_an_auxiliary_head_exists_only_with_a_positive_aux_weight():
+    def make(weight: float, **kw) -> DQNAgent:
+        config = DQNConfig(network=SMALL_CNN, aux_weight=weight)
+        return DQNAgent(IMAGES, gym.spaces.Discrete(3), config, 10, **kw)
+
+    assert make(0.0, aux_outputs=2).aux_outputs == 0 and make(1.0, aux_outputs=2).aux_outputs == 2
+    assert make(1.0).aux_outputs == 0  # none asked for
+
+
+def test_the_wrong_action_space_is_named():
+    with pytest.raises(TypeError, match="^DQN needs a Discrete action space, got Box$"):
+        DQNAgent(VECTOR, gym.spaces.Box(-1, 1, (1,)), DQNConfig(network=MLP), 10)
+
+
+def test_bfloat16_runs_the_forward_pass_in_bfloat16():
+    obs = np.random.default_rng(0).uniform(-1, 1, (64, 2)).astype(np.float32)
+    full, half = agent().q_values(obs), agent(precision="bfloat16").q_values(obs)
+    assert not np.array_equal(full, half)  # the same weights, rounded to bfloat16 on the way
+    np.testing.assert_allclose(half, full, rtol=0.05, atol=0.02)
+
+
+IMAGES = gym.spaces.Dict(
+    {"image": gym.spaces.Box(0, 255, (12, 12, 3), np.uint8), "speed": gym.spaces.Box(0, 40, (1,), np.float32)}
+)
+SMALL_CNN = NetworkConfig(width=4, entry_blocks=1, hidden=16)
+
+
+def image_batch(n: int = 16) -> Batch:
+    rng = np.random.default_rng(3)
+    image = lambda: rng.integers(0, 256, (n, 12, 12, 3)).astype(np.uint8)  # noqa: E731
+    speed = lambda: rng.uniform(0, 10, (n, 1)).astype(np.float32)  # noqa: E731
+    return Batch(
+        {"image": image(), "speed": speed()},
+        rng.integers(0, 3, n),
+        rng.normal(0, 1, n).astype(np.float32),
+        {"image": image(), "speed": speed()},
+        np.zeros(n, bool),
+        np.full(n, 0.9, np.float32),
+    )
+
+
+def test_updates_see_randomly_shifted_images_and_acting_sees_them_as_they_are():
+    a = DQNAgent(IMAGES, gym.spaces.Discrete(3), DQNConfig(network=SMALL_CNN, augment_shift=2), 100, seed=0)
+    batch = image_batch()
+    generator = torch.Generator()
+    generator.set_state(a.augment_generator.get_state())  # the shifts update() is about to draw
+    shifted = {
+        name: {
+            "image": random_shift(torch.from_numpy(obs["image"]), 2, generator),
+            "speed": torch.from_numpy(obs["speed"]),
+        }
+        for name, obs in (("obs", batch.obs), ("next_obs", batch.next_obs))
+    }
+    with torch.no_grad():
+        rows = torch.arange(16)
+        q = a.online(shifted["obs"])[rows, torch.from_numpy(batch.action)]
+        target = torch.from_numpy(batch.reward) + 0.9 * a.target(shifted["next_obs"]).max(1).values
+    expected = F.huber_loss(q, target).item()
+    assert a.update(batch)["losses/td_loss"] == pytest.approx(expected, rel=1e-5)
+    single = {k: v[0] for k, v in batch.obs.items()}
+    assert len({a.act(single, eval_mode=True) for _ in range(5)}) == 1
+    np.testing.assert_array_equal(a.q_values(batch.obs), a.q_values(batch.obs))  # no shift when acting

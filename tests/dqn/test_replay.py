@@ -1,3 +1,5 @@
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -149,3 +151,160 @@ def test_misuse_fails_clearly():
         buffer.add(0, 0.0, vec(0), False)
     with pytest.raises(RuntimeError, match="holds no transition"):
         buffer.sample(1)
+
+
+def windows_by_hand(episodes: list[tuple[float, int, bool]], n: int, gamma: float) -> dict:
+    """Every transition's n-step window, from a plain loop over the episodes as written: start obs ->
+    (reward sum, terminated, next obs, discount). Episode (start, length, terminated at its end)."""
+    out = {}
+    for start, length, terminal in episodes:
+        for t in range(length):  # the transition from observation t
+            total, steps, ended = 0.0, 0, False
+            while steps < n and t + steps < length and not ended:
+                step = t + steps + 1
+                total += gamma**steps * (start + step)
+                ended = terminal and step == length
+                steps += 1
+            out[start + t] = (total, ended, start + t + steps, gamma**steps)
+    return out
+
+
+def test_n_step_windows_stop_at_a_termination_and_a_truncation_and_never_enter_the_next_episode():
+    gamma, n = 0.5, 3
+    episodes = [(0.0, 3, False), (100.0, 2, True), (200.0, 5, True), (300.0, 4, False)]  # the last runs on
+    buffer = ReplayBuffer(100, VECTOR, n_step=n, gamma=gamma, seed=0)
+    for start, length, terminal in episodes:
+        fill_episode(buffer, start, length, terminal)
+    expected = windows_by_hand(episodes, n, gamma)
+    batch = buffer.sample(2000)
+    seen = set(batch.obs[:, 0].tolist())
+    assert seen == set(expected)  # every transition is drawn, and nothing else
+    for i, start in enumerate(batch.obs[:, 0]):
+        reward, terminated, nxt, discount = expected[start]
+        assert batch.reward[i] == pytest.approx(reward, rel=1e-6), start
+        assert batch.terminated[i] == terminated and batch.next_obs[i, 0] == nxt, start
+        assert batch.discount[i] == pytest.approx(discount, rel=1e-6), start
+        assert batch.action[i] == int(start + 1) % 2  # the action that left the window's first observation
+
+
+def frame_episode(buffer: ReplayBuffer, first: int, length: int, stack: int) -> dict[int, list[int]]:
+    """Write an episode whose frame t is filled with the value first + t (the env stacks it as replay
+    must rebuild it: the reset frame repeated); return frame value -> the stack that ends at it."""
+
+    def obs(values: list[int]) -> dict[str, np.ndarray]:
+        image = np.concatenate([np.full((2, 2, 3), v, np.uint8) for v in values], axis=-1)
+        return {"image": image, "speed": np.array([values[-1]], np.float32)}
+
+    stacks, history = {}, [first] * stack
+    buffer.start_episode(obs(history))
+    stacks[first] = list(history)
+    for t in range(1, length + 1):
+        history = [*history[1:], first + t]
+        buffer.add(0, 0.0, obs(history), False)
+        stacks[first + t] = list(history)
+    return stacks
+
+
+@pytest.mark.parametrize("stack", [1, 3])
+def test_after_many_wrap_arounds_stacks_come_only_from_frames_still_held(stack):
+    capacity = 10
+    buffer = ReplayBuffer(capacity, image_space(stack, 2, 2), frame_stack=stack, seed=0)
+    stacks, successor, firsts, first = {}, {}, set(), 0
+    for length in (4, 6, 2, 7, 3, 5, 8, 4):  # 47 observations through 10 slots
+        stacks.update(frame_episode(buffer, first, length, stack))
+        successor.update({v: v + 1 for v in range(first, first + length)})  # within the episode
+        firsts.add(first)
+        first += length + 1
+    oldest_held = first - capacity
+    valid = {v for v in successor if min(stacks[v]) >= oldest_held}
+    batch = buffer.sample(1000)
+    newest = batch.obs["image"][:, 0, 0, -1].astype(int)
+    assert set(newest.tolist()) == valid  # all of them, and none with an overwritten frame
+    for i, v in enumerate(newest):
+        assert [int(batch.obs["image"][i, 0, 0, 3 * k]) for k in range(stack)] == stacks[v]
+        assert [int(batch.next_obs["image"][i, 0, 0, 3 * k]) for k in range(stack)] == stacks[v + 1]
+    assert len(buffer) == sum(v not in firsts for v in range(oldest_held, first))
+
+
+def test_a_replay_state_of_another_shape_or_other_extras_is_refused_with_both_shapes():
+    small = ReplayBuffer(10, image_space(1, 6, 10), seed=0)
+    small.start_episode({"image": np.zeros((6, 10, 3), np.uint8), "speed": np.zeros(1, np.float32)})
+    other = ReplayBuffer(10, image_space(1, 4, 10), seed=0)
+    with pytest.raises(
+        ValueError, match=r"replay state for 'image' has shape \(1, 6, 10, 3\), expected \(1, 4, 10, 3\)"
+    ):
+        other.load_state_dict(small.state_dict())
+    with pytest.raises(ValueError, match=r"replay state holds extras \[\], expected \['aux'\]"):
+        ReplayBuffer(10, image_space(1, 6, 10), extras={"aux": 2}).load_state_dict(small.state_dict())
+
+
+def test_construction_edges_and_every_refusal_in_one_line():
+    assert ReplayBuffer(2, VECTOR).image_key is None  # the smallest buffer; a vector has no image
+    assert ReplayBuffer(10, image_space(1)).frame_stack == 1  # one frame unless asked
+    for gamma in (0.0, 1.0):
+        ReplayBuffer(10, VECTOR, gamma=gamma)
+    refusals = [
+        ({"n_step": 0}, "replay n_step and frame_stack must be >= 1"),
+        ({"frame_stack": 0}, "replay n_step and frame_stack must be >= 1"),
+        ({"gamma": 1.01}, "gamma must lie in [0, 1], got 1.01"),
+    ]
+    for kwargs, message in refusals:
+        with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+            ReplayBuffer(10, VECTOR, **kwargs)
+    with pytest.raises(ValueError, match=r"^image channels 3 are not a multiple of frame_stack=2$"):
+        ReplayBuffer(10, image_space(1), frame_stack=2)
+    with pytest.raises(
+        RuntimeError, match=r"^call start_episode\(obs\) with the reset observation before add\(\)$"
+    ):
+        ReplayBuffer(10, VECTOR).add(0, 0.0, vec(0), False)
+    with pytest.raises(RuntimeError, match="^the replay buffer holds no transition yet$"):
+        ReplayBuffer(10, VECTOR).sample(1)
+
+
+def test_a_buffer_whose_every_stack_was_overwritten_says_so():
+    buffer = ReplayBuffer(3, image_space(3, 2, 2), frame_stack=3, seed=0)
+    frame_episode(buffer, 0, 10, 3)  # 3 slots hold 3 frames: no transition keeps its whole stack
+    assert len(buffer) == 3
+    with pytest.raises(RuntimeError, match="^could not find enough valid transitions to sample from$"):
+        buffer.sample(4)
+
+
+def test_batches_keep_integer_actions_and_float32_extras():
+    buffer = ReplayBuffer(20, VECTOR, seed=0, extras={"aux": 2})
+    buffer.start_episode(vec(0), {"aux": [0.5, 1.5]})
+    buffer.add(2, 1.0, vec(1), False, {"aux": [2.5, 3.5]})
+    batch = buffer.sample(4)
+    assert batch.action.dtype == np.int64 and (batch.action == 2).all()
+    assert batch.extras["aux"].dtype == np.float32 and batch.reward.dtype == np.float32
+    # per slot: 3 float32 obs, int64 action, float32 reward, two bools, int64 episode, 2 float32 extras
+    assert buffer.nbytes == 20 * (3 * 4 + 8 + 4 + 1 + 1 + 8 + 2 * 4)
+    np.testing.assert_array_equal(batch.extras["aux"], [[0.5, 1.5]] * 4)
+
+
+def test_a_state_saved_before_extras_existed_still_loads():
+    buffer = ReplayBuffer(20, VECTOR, seed=0)
+    fill_episode(buffer, 0.0, 4, False)
+    state = buffer.state_dict()
+    del state["extras"]  # checkpoints written before replay extras
+    restored = ReplayBuffer(20, VECTOR, seed=0)
+    restored.load_state_dict(state)
+    np.testing.assert_array_equal(restored.sample(8).obs, buffer.sample(8).obs)
+
+
+def test_an_episode_longer_than_the_buffer_never_wraps_into_its_own_oldest_steps():
+    gamma, n = 0.5, 3
+    buffer = ReplayBuffer(8, VECTOR, n_step=n, gamma=gamma, seed=0)
+    fill_episode(buffer, 0.0, 20, False)  # still running, 21 observations through 8 slots
+    expected = windows_by_hand([(0.0, 20, False)], n, gamma)
+    batch = buffer.sample(500)
+    assert set(batch.obs[:, 0].tolist()) == set(range(13, 20))  # the 7 transitions still held
+    for i, start in enumerate(batch.obs[:, 0]):
+        reward, terminated, nxt, discount = expected[start]
+        assert batch.reward[i] == pytest.approx(reward, rel=1e-6) and batch.next_obs[i, 0] == nxt
+        assert batch.discount[i] == pytest.approx(discount, rel=1e-6) and not batch.terminated[i]
+
+
+def test_an_observation_wider_than_its_space_is_refused_not_cut():
+    buffer = ReplayBuffer(10, VECTOR, seed=0)
+    with pytest.raises(ValueError, match="broadcast"):
+        buffer.start_episode(np.zeros(4, np.float32))

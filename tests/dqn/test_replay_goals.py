@@ -122,3 +122,99 @@ def test_relabelling_misuse_fails_clearly():
     fill_without.add(0, 0.0, {"t": np.ones(1), "goal": np.zeros(1)}, False)
     with pytest.raises(KeyError, match="replay extra 'achieved'"):
         fill_without.sample(4, relabelling())
+
+
+def test_future_goals_outside_the_goal_range_are_clipped_into_it():
+    buffer = ReplayBuffer(200, SPACE, seed=4, extras={"achieved": 1})
+    fill(buffer, episodes=6, length=8)  # episode e achieves e + t / 10
+    narrow = GoalRelabelling(
+        "goal", np.full(1, 2.0), np.full(1, 3.0), reward, 1.0, future=1.0, achieved_goal=lambda a: a[:, :1]
+    )
+    batch = buffer.sample(512, narrow)
+    episode, _ = steps_of(batch.obs["t"][:, 0])
+    goal = batch.obs["goal"][:, 0]
+    assert batch.obs["goal"].dtype == np.float32 and (goal >= 2.0).all() and (goal <= 3.0).all()
+    np.testing.assert_allclose(goal[episode <= 1], 2.0)  # achieved at most 1.8: raised to the low end
+    np.testing.assert_allclose(goal[episode >= 3], 3.0)  # achieved at least 3.1: lowered to the high end
+
+
+def test_future_goals_reach_the_newest_step_of_a_running_episode_and_are_drawn_per_row():
+    buffer = ReplayBuffer(200, SPACE, seed=5, extras={"achieved": 1})
+    fill(buffer, episodes=1, length=3)  # still running: its newest step is the newest slot
+    batch = buffer.sample(400, relabelling(fraction=1.0, future=1.0))
+    _, t = steps_of(batch.obs["t"][:, 0])
+    later = np.round(batch.obs["goal"][:, 0] * 10).astype(int)
+    assert set(later[t == 1]) == {2, 3} and set(later[t == 0]) == {1, 2, 3}  # each row draws its own
+
+
+@pytest.mark.parametrize(("fraction", "share"), [(0.0, 0.0), (1.0, 1.0)])
+def test_the_relabelled_share_is_the_fraction(fraction, share):
+    buffer = ReplayBuffer(100, SPACE, seed=6, extras={"achieved": 1})
+    fill(buffer, episodes=3, length=5)
+    assert buffer.sample(128, relabelling(fraction=fraction)).relabelled.mean() == share
+
+
+def test_relabelling_a_vector_observation_fails_clearly():
+    vector = ReplayBuffer(20, gym.spaces.Box(0.0, 1.0, (1,), np.float32), seed=0, extras={"achieved": 1})
+    vector.start_episode(np.zeros(1, np.float32), {"achieved": [0.0]})
+    vector.add(0, 0.0, np.ones(1, np.float32), False, {"achieved": [1.0]})
+    with pytest.raises(KeyError, match="relabelling needs a dict observation with a 'goal' entry"):
+        vector.sample(4, relabelling())
+
+
+def test_future_goals_of_an_episode_longer_than_the_buffer_come_from_later_steps_only():
+    buffer = ReplayBuffer(8, SPACE, seed=7, extras={"achieved": 1})
+    fill(buffer, episodes=1, length=20)  # one running episode through 8 slots: achieved t / 10
+    batch = buffer.sample(400, relabelling(fraction=1.0, future=1.0))
+    _, t = steps_of(batch.obs["t"][:, 0])
+    later = np.round(batch.obs["goal"][:, 0] * 10).astype(int)
+    assert (later >= t + 1).all() and (later <= np.minimum(t + 4, 20)).all()
+
+
+PAIR = gym.spaces.Dict({"t": SPACE["t"], "goal": gym.spaces.Box(0.0, 10.0, (2,), np.float32)})
+
+
+def test_a_two_entry_goal_is_relabelled_and_rewarded_entry_by_entry():
+    def pair_reward(achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        return -np.abs(achieved[:, 0] - goal[:, 0]) - 2 * np.abs(achieved[:, 1] - goal[:, 1])
+
+    buffer = ReplayBuffer(100, PAIR, n_step=2, gamma=0.5, seed=8, extras={"achieved": 2})
+    for e in range(4):
+        buffer.start_episode({"t": np.array([e * 100.0]), "goal": np.zeros(2)}, {"achieved": [0.0, 0.0]})
+        for t in range(1, 6):
+            buffer.add(
+                0,
+                0.0,
+                {"t": np.array([e * 100.0 + t]), "goal": np.zeros(2)},
+                False,
+                extras={"achieved": [e + t / 10, 10 - t]},
+            )
+    relabel = GoalRelabelling("goal", np.zeros(2), np.full(2, 10.0), pair_reward, 1.0)
+    batch = buffer.sample(128, relabel)
+    goal = batch.obs["goal"]
+    assert (
+        goal.shape == (128, 2)
+        and len(np.unique(goal[:, 0])) > 100
+        and not np.allclose(goal[:, 0], goal[:, 1])
+    )
+    episode, t = steps_of(batch.obs["t"][:, 0])
+    _, last = steps_of(batch.next_obs["t"][:, 0])
+    for i in range(128):
+        expected = sum(
+            0.5**k
+            * (
+                -abs(episode[i] + (t[i] + 1 + k) / 10 - goal[i, 0])
+                - 2 * abs(10 - (t[i] + 1 + k) - goal[i, 1])
+            )
+            for k in range(int(last[i] - t[i]))
+        )
+        assert batch.reward[i] == pytest.approx(expected, rel=1e-5, abs=1e-5)
+
+
+def test_relabelling_a_dict_observation_without_the_goal_fails_clearly():
+    no_goal = gym.spaces.Dict({"t": SPACE["t"]})
+    buffer = ReplayBuffer(20, no_goal, seed=0, extras={"achieved": 1})
+    buffer.start_episode({"t": np.zeros(1)}, {"achieved": [0.0]})
+    buffer.add(0, 0.0, {"t": np.ones(1)}, False, {"achieved": [1.0]})
+    with pytest.raises(KeyError, match="relabelling needs a dict observation with a 'goal' entry"):
+        buffer.sample(4, relabelling())

@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 import gymnasium as gym
@@ -24,9 +25,13 @@ CHAIN_DQN = DQNConfig(
 )
 
 
-def test_learned_q_values_match_value_iteration_within_5_percent(tmp_path):
+@pytest.mark.parametrize(
+    "precision", ["float32", pytest.param("bfloat16", marks=pytest.mark.slow)]
+)  # bfloat16: CPU autocast of the networks' forward passes, three significant digits
+def test_learned_q_values_match_value_iteration_within_5_percent(tmp_path, precision):
+    dqn = dataclasses.replace(CHAIN_DQN, precision=precision)
     trainer = Trainer(
-        chain.ChainEnv, CHAIN_DQN, TrainConfig(total_timesteps=6000, threads=1, eval_episodes=2), tmp_path
+        chain.ChainEnv, dqn, TrainConfig(total_timesteps=6000, threads=1, eval_episodes=2), tmp_path
     )
     trainer.run()
     learned = trainer.agent.q_values(np.eye(chain.N_STATES, dtype=np.float32))

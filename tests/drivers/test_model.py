@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 
@@ -92,3 +94,78 @@ def test_bad_drivers_fail_at_construction(overrides, error):
 def test_unknown_driver_lists_the_presets():
     with pytest.raises(ValueError, match="unknown driver 'reckless'; valid: aggressive, conservative"):
         load_driver("reckless")
+
+
+def test_sigma_and_the_preferred_gap_follow_the_weather_exactly():
+    fog = load_weather("fog")
+    driver = load_driver(
+        {
+            "preferred_gap": 3.0,
+            "perception_noise": 0.02,
+            "perception_noise_visibility": 0.1,
+            "weather_offsets": {"wet_sunset": -0.4},
+            "visibility_offset": 2.0,
+        }
+    )
+    for weather in (CLEAR, WET, fog):
+        model = DriverModel(driver, weather)
+        lost = 1.0 - weather.visibility
+        assert model.sigma == pytest.approx(0.02 + 0.1 * lost, rel=1e-12)
+        # a named offset wins (negative ones too); any other weather shifts by visibility lost
+        offset = -0.4 if weather.name == "wet_sunset" else 2.0 * lost
+        assert model.preferred_gap == pytest.approx(3.0 + offset, rel=1e-12)
+
+
+def test_the_release_log_likelihood_is_the_gaussian_of_the_release_spread():
+    model = DriverModel(load_driver({"preferred_gap": 3.0, "release_band": 0.3}), WET)
+    theta = np.array([1.0, 2.5, 4.0])
+    spread = np.sqrt((theta * model.sigma) ** 2 + 0.3**2 / 3 + 1e-6)
+    expected = -0.5 * ((2.7 - theta) / spread) ** 2 - np.log(spread)
+    np.testing.assert_allclose(model.release_log_likelihood(2.7, theta), expected, rtol=1e-12)
+    assert np.argmax(model.release_log_likelihood(2.7, np.linspace(1, 5, 401))) == 170  # peaks at 2.7 s
+
+
+def test_the_choice_probabilities_are_the_boltzmann_policy_by_hand():
+    model = DriverModel(load_driver({"tolerance": 0.5, "rationality": 3.0}), CLEAR)
+    for perceived, theta in ((2.0, 2.6), (3.1, 2.6), (2.6, 2.6)):
+        d = (perceived - theta) / 0.5
+        weights = np.exp(3.0 * np.array([0.0, -d - 1.0, d - 1.0]))
+        np.testing.assert_allclose(model.choice_probabilities(perceived, theta), weights / weights.sum())
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"preferred_gap": 0.0}, "driver 'conservative': preferred_gap must be positive, got 0.0"),
+        ({"rationality": -0.5}, "driver 'conservative': rationality must be >= 0, got -0.5"),
+        ({"reaction_time": -1.0}, "driver 'conservative': reaction_time must be >= 0, got -1.0"),
+        ({"release_band": -0.1}, "driver 'conservative': release_band must be >= 0, got -0.1"),
+        (
+            {"check_interval": 0.0},
+            "driver 'conservative': check_interval and max_intervention must be positive",
+        ),
+        (
+            {"max_intervention": 0.0},
+            "driver 'conservative': check_interval and max_intervention must be positive",
+        ),
+    ],
+)
+def test_each_bad_driver_field_is_named_in_one_line(overrides, message):
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        load_driver("conservative", **overrides)
+
+
+def test_edge_drivers_are_accepted():
+    indifferent = load_driver("conservative", rationality=0.0, reaction_time=0.0, check_interval=0.1)
+    p = DriverModel(indifferent, CLEAR).choice_probabilities(9.0, 1.0)
+    np.testing.assert_allclose(p, 1 / 3)  # rationality 0: every action equally likely
+    assert load_driver("conservative", max_intervention=0.5).max_intervention == 0.5
+
+
+def test_choices_stay_finite_at_extreme_gaps_row_by_row():
+    model = DriverModel(load_driver({"tolerance": 0.1, "rationality": 12.0}), CLEAR)
+    p = model.choice_probabilities(np.array([100.0, 1.0, 0.01]), np.array([1.0, 1.0, 1.0]))
+    assert np.isfinite(p).all()
+    np.testing.assert_allclose(
+        p[:, [ACCELERATE, NONE, BRAKE]].diagonal(), 1.0, rtol=1e-4
+    )  # far, right, close

@@ -156,3 +156,18 @@ def test_bad_action_and_bad_options_fail_clearly():
 
 def test_config_dataclass_and_mapping_agree():
     assert ACCEnv(ACCConfig(max_steps=15)).config == ACCEnv({"max_steps": 15}).config
+
+
+@pytest.mark.parametrize(
+    "config",
+    [
+        {"set_gap": float("nan")},
+        {"decision_period": float("inf")},
+        {"set_gap_range": (1.2, float("nan"))},
+        {"initial_gap_range": (float("-inf"), 3.0)},
+        {"accelerations": (-1.0, float("nan"))},
+    ],
+)
+def test_a_non_finite_acc_number_is_refused_in_the_python_api_too(config):
+    with pytest.raises(ValueError, match="acc: every number must be finite"):
+        ACCConfig(**config)

@@ -1,0 +1,137 @@
+"""The rewards of the two tasks as named, weighted terms: eq. (3) for the ACC, eq. (4) for the ACCA.
+
+Each term is computed on its own and reported in ``info["reward_terms"]``; the reward is their sum. The
+weights are non-negative (the signs live in the terms), so a config cannot turn a penalty into a bonus.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection, Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from dqn_btom.world import Zone
+
+
+def _check_weights(weights: object, where: str) -> None:
+    """Every weight finite and >= 0: the signs are in the terms, and ``value < 0`` alone lets nan in."""
+    for f in fields(weights):
+        value = getattr(weights, f.name)
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{where}.{f.name} must be >= 0 and finite, got {value}")
+
+
+@dataclass(frozen=True)
+class ACCReward:
+    """Weights of eq. (3)'s named terms, plus our gap-tracking term and an overall scale.
+
+    r = scale * (collision * r_coll + green * r_green + yellow * r_yellow + red * r_red + speed * v^2
+    + alive + gap_tracking * (gap_error_cap - min(|tau - tau_set|, gap_error_cap))), r_coll = -1 on
+    collision, r_green = r_yellow = +1 and r_red = -1 while the lead is in that zone. ``gap_tracking = 0``
+    gives eq. (3) as printed. The tracking term is a bonus that falls off linearly with the gap error,
+    never a penalty: a penalty per step would make ending the episode by a collision pay.
+    """
+
+    collision: float = 200.0
+    green: float = 10.0
+    yellow: float = 1.0
+    red: float = 10.0
+    speed: float = 0.2
+    alive: float = 0.1
+    gap_tracking: float = 0.0
+    gap_error_cap: float = 2.0
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_weights(self, "reward")
+
+    def terms(self, zone: Zone, collided: bool, speed: float, gap: float, set_gap: float) -> dict[str, float]:
+        """Each weighted, scaled term of the reward; their sum is the reward."""
+        terms = self.batch_terms(zone, collided, speed, gap, set_gap)
+        return {name: float(value) for name, value in terms.items()}
+
+    def batch_terms(
+        self,
+        zone: np.ndarray | int,
+        collided: np.ndarray | bool,
+        speed: np.ndarray | float,
+        gap: np.ndarray | float,
+        set_gap: np.ndarray | float,
+    ) -> dict[str, np.ndarray]:
+        """:meth:`terms` for arrays of steps (zones as ``Zone`` integers): what replaying a step under
+        another set gap recomputes."""
+        zone, collided, speed = np.asarray(zone), np.asarray(collided, bool), np.asarray(speed, np.float64)
+        gap_error = np.minimum(np.abs(np.asarray(gap, np.float64) - set_gap), self.gap_error_cap)
+        raw = {
+            "collision": np.where(collided, -self.collision, 0.0),
+            "green": np.where(zone == Zone.GREEN, self.green, 0.0),
+            "yellow": np.where(zone == Zone.YELLOW, self.yellow, 0.0),
+            "red": np.where(zone == Zone.RED, -self.red, 0.0),
+            "speed": self.speed * speed * speed,
+            "alive": np.full(np.shape(gap_error), self.alive),
+            "gap_tracking": self.gap_tracking * (self.gap_error_cap - gap_error),
+        }
+        return {name: self.scale * value for name, value in raw.items()}
+
+
+@dataclass(frozen=True)
+class ACCAReward:
+    """Our reading of eq. (4), by named terms (docs/tasks.md, "Drivers, the belief and the ACCA task").
+
+    r = scale * (-collision [on collision] - disagreement * |tau_set - tau_revealed| [the driver
+    drove the ego with the lead in the yellow or green zone] + accepted [no intervention: eq. 4's
+    r_diff = 10 for "no difference"] + speed * v_mean + alive)
+    """
+
+    collision: float = 200.0
+    disagreement: float = 1.0
+    accepted: float = 10.0
+    speed: float = 0.2
+    alive: float = 0.1
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_weights(self, "acca.reward")
+
+    def terms(
+        self,
+        *,
+        intervened: bool,
+        driver_zones: Collection[Zone],
+        revealed_gap: float,
+        collided: bool,
+        mean_speed: float,
+        set_gap: float,
+        gap_now: float,
+    ) -> dict[str, float]:
+        """The terms of one decision interval. ``driver_zones`` are the zones the ego passed with the
+        driver in control; ``revealed_gap`` is where they handed back (nan if they did not, and then
+        ``gap_now``, the gap at the interval's end, stands in for it)."""
+        disagreement = 0.0
+        # eq. (4): r_colorzone * r_driver = 1 when the driver drove the ego in the yellow or green zone
+        if intervened and (Zone.YELLOW in driver_zones or Zone.GREEN in driver_zones):
+            reference = revealed_gap if math.isfinite(revealed_gap) else gap_now
+            disagreement = -self.disagreement * abs(set_gap - reference)
+        raw = {
+            "collision": -self.collision if collided else 0.0,
+            "disagreement": disagreement,
+            "accepted": 0.0 if intervened else self.accepted,
+            "speed": self.speed * mean_speed,
+            "alive": self.alive,
+        }
+        return {name: self.scale * value for name, value in raw.items()}
+
+    def interval_terms(self, outcome: Mapping[str, Any], set_gap: float, gap_now: float) -> dict[str, float]:
+        """:meth:`terms` of an interval outcome as :class:`~dqn_btom.envs.acca.ACCAEnv` reports it."""
+        return self.terms(
+            intervened=outcome["intervened"],
+            driver_zones=outcome["driver_zones"],
+            revealed_gap=outcome["revealed_gap"],
+            collided=outcome["collision"],
+            mean_speed=outcome["mean_speed"],
+            set_gap=set_gap,
+            gap_now=gap_now,
+        )
