@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import dqn_btom  # noqa: F401  (registers the envs)
@@ -241,13 +241,23 @@ def shield_configs(draw) -> dict[str, float]:
         "initial_set_gap": draw(st.floats(floor - 0.5, max(ceiling, floor) + 0.5)),
         "gap_step": draw(st.floats(-0.1, 3.0)),
     }
-    for key in values:
-        if draw(st.integers(0, 5)) == 0:
-            values[key] = draw(NON_FINITE)
+    spoiled = draw(st.sampled_from([None, *values]))  # at most one field nan or infinite
+    if spoiled is not None:
+        values[spoiled] = draw(NON_FINITE)
     return values
 
 
 @settings(max_examples=400, deadline=None)
+@example(  # the case that reached the shield before nan was refused in the Python API
+    values={"gap_floor": 1.2, "gap_max": 7.0, "initial_set_gap": 5.0, "gap_step": math.nan},
+    actions=[INCREASE],
+    through_mapping=False,
+)
+@example(  # a bound with more than six decimals: rounding after the clip stepped below it
+    values={"gap_floor": 2.0390625, "gap_max": 2.0390625, "initial_set_gap": 2.0390625, "gap_step": 1.0},
+    actions=[INCREASE],
+    through_mapping=False,
+)
 @given(
     values=shield_configs(),
     actions=st.lists(st.sampled_from([INCREASE, DECREASE, KEEP]), min_size=1, max_size=60),
