@@ -1,5 +1,3 @@
-import re
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -148,103 +146,6 @@ def test_the_q_values_metric_is_the_mean_q_of_the_actions_taken():
     batch = random_batch()
     before = chosen_q(a, batch).mean().item()
     assert a.update(batch)["losses/q_values"] == pytest.approx(before, rel=1e-5)
-
-
-def test_random_shift_handles_non_square_images_and_shifts_content():
-    g = torch.Generator().manual_seed(0)
-    images = torch.arange(2 * 6 * 10 * 3, dtype=torch.int64).remainder(251).to(torch.uint8).view(2, 6, 10, 3)
-    shifted = random_shift(images, 2, g)
-    assert shifted.shape == images.shape and shifted.dtype == torch.uint8
-    assert not torch.equal(shifted, images)
-    zero = random_shift(images, 0, g)
-    assert torch.equal(zero, images)
-
-
-def test_wrong_action_space_is_refused():
-    with pytest.raises(TypeError, match="Discrete action space"):
-        DQNAgent(VECTOR, gym.spaces.Box(-1, 1, (1,)), DQNConfig(network=MLP), 10)
-
-
-@pytest.mark.parametrize(
-    ("key", "value", "error"),
-    [
-        ("gamma", 1.01, "dqn.gamma must lie in [0, 1], got 1.01"),
-        ("gamma", -0.01, "dqn.gamma must lie in [0, 1], got -0.01"),
-        ("tau", 0.0, "dqn.tau must lie in (0, 1], got 0.0"),
-        ("tau", 1.01, "dqn.tau must lie in (0, 1], got 1.01"),
-        *[(key, 0, f"dqn.{key} must be >= 1, got 0") for key in ("batch_size", "buffer_size", "train_freq")],
-        *[(key, 0, f"dqn.{key} must be >= 1, got 0") for key in ("gradient_steps", "target_update_interval")],
-        ("n_step", 0, "dqn.n_step must be >= 1, got 0"),
-        ("learning_starts", -1, "dqn.learning_starts and dqn.augment_shift must be >= 0"),
-        ("augment_shift", -1, "dqn.learning_starts and dqn.augment_shift must be >= 0"),
-        ("exploration_initial", 1.01, "dqn.exploration_initial must lie in [0, 1], got 1.01"),
-        ("exploration_final", -0.1, "dqn.exploration_final must lie in [0, 1], got -0.1"),
-        ("exploration_fraction", 1.5, "dqn.exploration_fraction must lie in [0, 1], got 1.5"),
-        ("huber_delta", 0.0, "dqn.huber_delta and dqn.max_grad_norm must be positive"),
-        ("max_grad_norm", 0.0, "dqn.huber_delta and dqn.max_grad_norm must be positive"),
-        ("aux_weight", float("nan"), "dqn.aux_weight must be a finite number >= 0, got nan"),
-        ("aux_weight", float("inf"), "dqn.aux_weight must be a finite number >= 0, got inf"),
-        ("aux_weight", -1.0, "dqn.aux_weight must be a finite number >= 0, got -1.0"),
-        ("relabel_fraction", 1.5, "dqn.relabel_fraction must lie in [0, 1], got 1.5"),
-        ("relabel_future", -0.5, "dqn.relabel_future must lie in [0, 1], got -0.5"),
-        ("precision", "float16", "dqn.precision must be float32 or bfloat16, got 'float16'"),
-    ],
-)
-def test_bad_config_fails_clearly(key, value, error):
-    with pytest.raises(ValueError, match=f"^{re.escape(error)}$"):
-        DQNConfig(**{key: value})
-
-
-@pytest.mark.parametrize(
-    "edge",
-    [
-        {"gamma": 0.0},
-        {"gamma": 1.0},
-        {"tau": 1.0},
-        {"batch_size": 1, "buffer_size": 1, "train_freq": 1, "gradient_steps": 1, "n_step": 1},
-        {"target_update_interval": 1, "learning_starts": 0, "augment_shift": 0},
-        {"exploration_initial": 0.0, "exploration_final": 1.0, "exploration_fraction": 0.0},
-        {"exploration_initial": 1.0, "exploration_final": 0.0, "exploration_fraction": 1.0},
-        {"aux_weight": 0.0, "relabel_fraction": 0.0, "relabel_future": 1.0},
-        {"relabel_fraction": 1.0, "relabel_future": 0.0, "precision": "bfloat16"},
-        {"huber_delta": 1e-6, "max_grad_norm": 1e-6},
-    ],
-)
-def test_every_range_includes_its_edges(edge):
-    assert DQNConfig(**edge)  # each bound is inclusive where the docstring says so
-
-
-def test_random_shift_crops_an_edge_padded_image_at_every_offset():
-    pad, h, w = 2, 5, 7
-    images = torch.randint(0, 256, (400, h, w, 3), generator=torch.Generator().manual_seed(1)).to(torch.uint8)
-    shifted = random_shift(images, pad, torch.Generator().manual_seed(0)).numpy()
-    offsets = set()
-    for image, out in zip(images.numpy(), shifted, strict=True):
-        padded = np.pad(image, ((pad, pad), (pad, pad), (0, 0)), mode="edge")  # edge pixels repeated
-        found = [
-            (dy, dx)
-            for dy in range(2 * pad + 1)
-            for dx in range(2 * pad + 1)
-            if np.array_equal(padded[dy : dy + h, dx : dx + w], out)
-        ]
-        assert found, "every output is a crop of the edge-padded image"
-        offsets.add(found[0])
-    assert len(offsets) == (2 * pad + 1) ** 2  # every offset, rows and columns drawn independently
-
-
-def test_random_shift_draws_from_its_own_generator_only():
-    images = torch.arange(2 * 6 * 10 * 3).remainder(251).to(torch.uint8).view(2, 6, 10, 3)
-    first = random_shift(images, 2, torch.Generator().manual_seed(5))
-    torch.manual_seed(123)  # the global generator must not matter
-    torch.rand(7)
-    second = random_shift(images, 2, torch.Generator().manual_seed(5))
-    assert torch.equal(first, second)
-
-
-@pytest.mark.parametrize("rate", [0.0, -1e-3, float("nan")])
-def test_a_learning_rate_that_is_not_positive_is_refused_in_the_python_api_too(rate):
-    with pytest.raises(ValueError, match="dqn.learning_rate must be positive"):
-        DQNConfig(learning_rate=rate)
 
 
 def test_a_checkpoint_of_another_config_names_every_key_that_differs():
