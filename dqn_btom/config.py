@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -120,6 +120,18 @@ def _named(group: str, node: Any, choices: dict[str, str]) -> dict[str, Any]:
     return {"name": choices.get(group, group), **mapping}
 
 
+def merged(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    """``override`` merged into ``base`` key by key, nested mappings recursively: an override such as
+    ``agent.env.world.camera.height`` changes that key and keeps the world the groups built around it."""
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merged(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
 def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
     """Turn a composed config into validated dataclasses; raises ValueError/TypeError in one line."""
     agent, exp = cfg.agent, cfg.experiment
@@ -167,7 +179,7 @@ def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
         acc = {"world": world, "max_steps": exp.max_steps, "time_limit": exp.time_limit}
         extra = OmegaConf.to_container(agent.env, resolve=True)
         if agent.name == "acc":
-            env_config = ACCConfig.from_mapping({**acc, "frame_stack": agent.frame_stack, **extra})
+            env_config = ACCConfig.from_mapping(merged({**acc, "frame_stack": agent.frame_stack}, extra))
             make_env = lambda: ACCEnv(env_config)  # noqa: E731
         else:
             acca = {
@@ -177,9 +189,8 @@ def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
                 "initial_set_gap": exp.initial_set_gap,
                 "use_belief": agent.use_belief,
                 "acc_checkpoint": agent.acc_checkpoint,
-                **extra,
             }
-            env_config = ACCAConfig.from_mapping(acca)
+            env_config = ACCAConfig.from_mapping(merged(acca, extra))
             ACCAEnv(env_config)  # fails now on a missing or mismatched acc_checkpoint
             make_env = lambda: ACCAEnv(env_config)  # noqa: E731
     return Plan(agent.name, make_env, env_config, dqn, train, exp.frame_every)

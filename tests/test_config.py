@@ -59,3 +59,44 @@ def test_the_launchers_are_configured(launcher, key, value):
     with initialize_config_module("dqn_btom.conf", version_base="1.3"):
         cfg = compose("config", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True)
     assert cfg.hydra.launcher[key] == value
+
+
+# A nested override merges into the group it names; it never replaces what the weather, lead, camera
+# size and experiment groups built around it.
+NESTED = [
+    (
+        "+agent.env.world.camera.height=144",
+        lambda world: (world.camera.height, world.camera.width) == (144, 64),
+    ),
+    ("+agent.env.world.camera.fov_deg=20.0", lambda world: world.camera.fov_deg == 20.0),
+    ("+agent.env.world.zones.red=0.9", lambda world: (world.zones.red, world.zones.yellow) == (0.9, 2.0)),
+    ("+agent.env.world.dynamics.dt=0.1", lambda world: world.dynamics.dt == 0.1),
+]
+
+
+@pytest.mark.parametrize(("override", "applied"), NESTED)
+@pytest.mark.parametrize("agent", ["acc", "acca"])
+def test_a_nested_override_merges_into_its_group_and_keeps_the_rest(agent, override, applied):
+    if agent == "acca":
+        override = override.replace("agent.env.world", "agent.env.acc.world")
+    common = ["weather=wet_sunset", "lead=stop_and_go", "camera_size=[36,64]", "experiment=quick"]
+    cfg, plan = config.compose_plan([f"agent={agent}", *common, override])
+    acc = plan.env_config if agent == "acc" else plan.env_config.acc
+    assert applied(acc.world)
+    assert acc.world.weather["name"] == "wet_sunset" and acc.world.lead["name"] == "stop_and_go"
+    assert acc.max_steps == cfg.experiment.max_steps and acc.time_limit == cfg.experiment.time_limit
+    if agent == "acc":
+        assert acc.initial_gap_range == (0.8, 7.0) and acc.reward.gap_tracking == 60.0  # agent=acc's own keys
+    else:
+        assert plan.env_config.max_steps == cfg.experiment.max_steps
+
+
+def test_the_acca_merges_an_acc_override_and_keeps_weather_driver_and_experiment():
+    cfg, plan = config.compose_plan(
+        ["agent=acca", "weather=wet_sunset", "driver=aggressive", "+agent.env.acc.set_gap_range=[1.0,7.5]"]
+    )
+    acca = plan.env_config
+    assert acca.acc.set_gap_range == (1.0, 7.5)
+    assert acca.acc.world.weather["name"] == "wet_sunset" and acca.acc.max_steps == cfg.experiment.max_steps
+    assert acca.driver.name == "aggressive" and acca.max_steps == cfg.experiment.max_steps
+    assert acca.reward.scale == 0.1  # agent=acca's own reward key survives too
