@@ -1,3 +1,4 @@
+import math
 from dataclasses import dataclass
 
 import pytest
@@ -53,3 +54,19 @@ def test_load_names_presets_and_mappings_and_applies_overrides():
     assert presets.load(DriverConfig, "driver", named) is named
     with pytest.raises(TypeError, match="driver must be a preset name, a mapping or a DriverConfig, got int"):
         presets.load(DriverConfig, "driver", 3)
+
+
+def test_require_finite_names_the_first_field_holding_nan_or_inf_and_ignores_other_types():
+    @dataclass(frozen=True)
+    class Example:
+        name: str = "x"
+        count: int = 3
+        gain: float = 1.0
+        bounds: tuple[float, float] = (0.0, 1.0)
+        optional: float | None = None
+
+    presets.require_finite(Example(), "example")  # finite floats, an int, a string and a None pass
+    with pytest.raises(ValueError, match=r"^example.gain must be finite, got nan$"):
+        presets.require_finite(Example(gain=math.nan), "example")
+    with pytest.raises(ValueError, match=r"^example.bounds must be finite, got \(0.0, inf\)$"):
+        presets.require_finite(Example(bounds=(0.0, math.inf)), "example")

@@ -41,13 +41,7 @@ class ACCConfig:
     lead_start_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
-        numbers = [self.decision_period, self.time_limit, *self.set_gap_range, *self.accelerations]
-        for value in (self.set_gap, self.initial_gap_range, self.lead_start_range):
-            numbers += [] if value is None else list(np.atleast_1d(value))
-        if not all(map(math.isfinite, numbers)):  # nan passes every range check below written as x <= 0
-            raise ValueError(
-                f"acc: every number must be finite, got {[v for v in numbers if not math.isfinite(v)]}"
-            )
+        presets.require_finite(self, "acc")
         dyn = self.world.dynamics
         if len(self.accelerations) < 2:
             raise ValueError("acc.accelerations needs at least two actions")
@@ -78,7 +72,7 @@ class ACCConfig:
                 f"acc.lead_start_range must satisfy 0 <= low <= high, got {self.lead_start_range}"
             )
         closing = self.initial_closing_range
-        if closing is not None and not (all(map(math.isfinite, closing)) and closing[0] <= closing[1]):
+        if closing is not None and not closing[0] <= closing[1]:
             raise ValueError(f"acc.initial_closing_range must satisfy low <= high, got {closing}")
         if (
             self.initial_gap_range is not None

@@ -58,9 +58,7 @@ class ACCAConfig:
     use_belief: bool = False
 
     def __post_init__(self) -> None:
-        for key in ("interval", "gap_step", "initial_set_gap", "gap_floor", "gap_max"):
-            if not math.isfinite(getattr(self, key)):  # nan passes every check below written as x <= 0
-                raise ValueError(f"acca.{key} must be a finite number, got {getattr(self, key)}")
+        presets.require_finite(self, "acca")
         red = self.acc.world.zones.red
         if self.gap_floor < red:
             raise ValueError(f"acca.gap_floor {self.gap_floor} lies inside the red zone (< {red} s)")

@@ -13,15 +13,16 @@ from typing import Any
 
 import numpy as np
 
+from dqn_btom import presets
 from dqn_btom.world import Zone
 
 
 def _check_weights(weights: object, where: str) -> None:
-    """Every weight finite and >= 0: the signs are in the terms, and ``value < 0`` alone lets nan in."""
+    """Every weight finite and >= 0: the signs are in the terms."""
+    presets.require_finite(weights, where)
     for f in fields(weights):
-        value = getattr(weights, f.name)
-        if not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"{where}.{f.name} must be >= 0 and finite, got {value}")
+        if getattr(weights, f.name) < 0:
+            raise ValueError(f"{where}.{f.name} must be >= 0, got {getattr(weights, f.name)}")
 
 
 @dataclass(frozen=True)

@@ -73,7 +73,7 @@ def test_initial_closing_range_starts_the_ego_faster_or_slower_than_the_lead_at_
         ACCEnv({"initial_closing_range": [2.0, 1.0]})
     with pytest.raises(ValueError, match="initial_closing_range: expected a finite number"):
         ACCEnv({"initial_closing_range": [1.0, float("nan")]})
-    with pytest.raises(ValueError, match="initial_closing_range must satisfy"):
+    with pytest.raises(ValueError, match=r"^acc.initial_closing_range must be finite, got \(1.0, nan\)$"):
         ACCConfig(initial_closing_range=(1.0, float("nan")))  # the Python API, past the config parser
 
 
@@ -159,15 +159,15 @@ def test_config_dataclass_and_mapping_agree():
 
 
 @pytest.mark.parametrize(
-    "config",
+    ("config", "key"),
     [
-        {"set_gap": float("nan")},
-        {"decision_period": float("inf")},
-        {"set_gap_range": (1.2, float("nan"))},
-        {"initial_gap_range": (float("-inf"), 3.0)},
-        {"accelerations": (-1.0, float("nan"))},
+        ({"set_gap": float("nan")}, "set_gap"),
+        ({"decision_period": float("inf")}, "decision_period"),
+        ({"set_gap_range": (1.2, float("nan"))}, "set_gap_range"),
+        ({"initial_gap_range": (float("-inf"), 3.0)}, "initial_gap_range"),
+        ({"accelerations": (-1.0, float("nan"))}, "accelerations"),
     ],
 )
-def test_a_non_finite_acc_number_is_refused_in_the_python_api_too(config):
-    with pytest.raises(ValueError, match="acc: every number must be finite"):
+def test_a_non_finite_acc_number_is_refused_in_the_python_api_too(config, key):
+    with pytest.raises(ValueError, match=f"^acc.{key} must be finite, got "):
         ACCConfig(**config)

@@ -280,5 +280,5 @@ def test_under_any_config_the_schema_accepts_the_shield_keeps_the_set_gap_in_the
 @pytest.mark.parametrize("key", ["gap_step", "gap_floor", "gap_max", "initial_set_gap", "interval"])
 @pytest.mark.parametrize("bad", [math.nan, math.inf])
 def test_a_non_finite_acca_number_is_refused_in_the_python_api_too(key, bad):
-    with pytest.raises(ValueError, match=f"acca.{key} must be a finite number"):
+    with pytest.raises(ValueError, match=f"^acca.{key} must be finite, got {bad}$"):
         ACCAConfig(**{key: bad})

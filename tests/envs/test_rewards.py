@@ -157,5 +157,6 @@ def test_an_acca_collision_terminates_with_the_weighted_collision_term():
 @pytest.mark.parametrize(("reward", "where"), [(ACCReward, "reward"), (ACCAReward, "acca.reward")])
 @pytest.mark.parametrize("bad", [-1.0, math.nan, math.inf])
 def test_a_negative_or_non_finite_weight_is_refused_in_the_python_api(reward, where, bad):
-    with pytest.raises(ValueError, match=f"^{re.escape(where)}.alive must be >= 0 and finite, got {bad}$"):
+    why = "must be >= 0" if bad < 0 else "must be finite"
+    with pytest.raises(ValueError, match=f"^{re.escape(where)}.alive {why}, got {bad}$"):
         reward(alive=bad)
