@@ -19,7 +19,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from dqn_btom import machine
+from dqn_btom.pipeline import machine
 
 Result = dict[str, Any]
 

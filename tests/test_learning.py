@@ -4,11 +4,11 @@ baselines on evaluation episodes they never trained on. Seeds are fixed; margins
 import numpy as np
 import pytest
 
-from dqn_btom import config as schema
 from dqn_btom.controllers import baseline_assistants
 from dqn_btom.dqn import Trainer
 from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP
-from dqn_btom.evaluate import EVAL_SEED_OFFSET, evaluate_policy, set_gap_tracking
+from dqn_btom.pipeline import config as schema
+from dqn_btom.pipeline.evaluate import EVAL_SEED_OFFSET, evaluate_policy, set_gap_tracking
 
 pytestmark = pytest.mark.slow
 

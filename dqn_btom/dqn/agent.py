@@ -34,7 +34,7 @@ class DQNConfig:
 
     ``aux_weight`` > 0 adds the mean squared error of the network's auxiliary head against the env's
     ``info["aux_targets"]`` to the TD loss. ``relabel_fraction`` > 0 replays that share of each batch
-    under goals drawn from the goal's range, the reward recomputed by the env's ``compute_reward``
+    under goals drawn from the goal's range, the reward recomputed by the env's ``reward_for_goal``
     (for envs whose ``goal_key`` entry changes the reward only).
     """
 

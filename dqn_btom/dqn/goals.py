@@ -1,7 +1,7 @@
 """Goal-conditioned replay and the per-step extras a learner keeps from ``info``.
 
 An env whose observation entry ``goal_key`` changes the reward only (the ACC's set gap) offers
-``compute_reward(achieved, goal)`` and reports ``info["achieved"]``: then a share of each batch can be
+``reward_for_goal(achieved, goal)`` and reports ``info["achieved"]``: then a share of each batch can be
 replayed under other goals (universal value functions). ``info["aux_targets"]`` feeds the auxiliary
 head. Nothing here knows what the goal means.
 """
@@ -53,14 +53,14 @@ def relabelling(env: gym.Env, fraction: float, future: float) -> GoalRelabelling
         return None
     base = env.unwrapped
     key = getattr(base, "goal_key", None)
-    if key is None or not hasattr(base, "compute_reward"):
-        raise ValueError("dqn.relabel_fraction > 0 needs an env with a goal_key and compute_reward()")
+    if key is None or not hasattr(base, "reward_for_goal"):
+        raise ValueError("dqn.relabel_fraction > 0 needs an env with a goal_key and reward_for_goal()")
     space = env.observation_space[key]
     return GoalRelabelling(
         key,
         space.low,
         space.high,
-        base.compute_reward,
+        base.reward_for_goal,
         fraction,
         future=future,
         achieved_goal=getattr(base, "achieved_goal", None),

@@ -108,10 +108,11 @@ class ACCEnv(gym.Env):
     ``start_time`` (s into the lead's profile) for one episode.
 
     The set gap is a goal: it changes the reward only, never the dynamics or the termination. So
-    ``info["achieved"]`` (gap, speed, collision) and :meth:`compute_reward` let a learner replay any
-    step under another set gap. ``info["aux_targets"]`` (``AUX_TARGETS``: the time gap up to 10 s, its
-    log, distance / 50 m, opening speed (lead - ego) / 5 m/s, gap - set gap) are training targets for an
-    auxiliary head; no policy may act on them.
+    ``info["achieved"]`` (gap, speed, collision) and :meth:`reward_for_goal` let a learner replay any
+    step under another set gap (not named ``compute_reward``: SB3 would take the env for a goal env
+    with achieved/desired-goal observations). ``info["aux_targets"]`` (``AUX_TARGETS``: the time gap up
+    to 10 s, its log, distance / 50 m, opening speed (lead - ego) / 5 m/s, gap - set gap) are training
+    targets for an auxiliary head; no policy may act on them.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -200,7 +201,7 @@ class ACCEnv(gym.Env):
         )
         return self.observation(), float(sum(terms.values())), terminated, truncated, self._info(terms)
 
-    def compute_reward(self, achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    def reward_for_goal(self, achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The reward of steps that ended in ``achieved`` rows (gap, speed, collision) under set gaps
         ``goal`` (one per row): exactly :meth:`step`'s reward, vectorised."""
         achieved = np.asarray(achieved, np.float64).reshape(-1, 3)

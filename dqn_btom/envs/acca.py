@@ -26,9 +26,10 @@ import numpy as np
 from gymnasium import spaces
 
 from dqn_btom import presets
-from dqn_btom.belief import BeliefConfig, BeliefFilter, InversePlanner
 from dqn_btom.controllers import ConstantTimeGapController
-from dqn_btom.drivers import NONE, DriverConfig, DriverModel, load_driver
+from dqn_btom.drivers import DriverConfig, DriverModel, load_driver
+from dqn_btom.drivers.belief import BeliefConfig, BeliefFilter, InversePlanner
+from dqn_btom.drivers.takeover import Takeover
 from dqn_btom.envs.acc import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import ClassicalACC, LearnedACC
 from dqn_btom.envs.rewards import ACCAReward
@@ -126,6 +127,7 @@ class ACCAEnv(gym.Env):
         self.driver = DriverModel(config.driver, self.world.weather)
         self.belief = BeliefFilter(config.belief)
         self.observer = InversePlanner(self.driver, self.belief)
+        self.takeover = Takeover(self.driver, self.observer)
         self.acc = (
             LearnedACC(config.acc_checkpoint, self.acc_env, (config.gap_floor, config.gap_max))
             if config.acc_checkpoint
@@ -154,9 +156,7 @@ class ACCAEnv(gym.Env):
         self.set_gap = self.config.initial_set_gap
         self.belief.reset()
         self._steps = 0
-        self._driver_in_control = False
-        self._pending_takeover: float | None = None  # time at which a decided intervention begins
-        self._direction: int | None = None
+        self.takeover.direction = None
 
     # ------------------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -172,8 +172,7 @@ class ACCAEnv(gym.Env):
         self.acc_env.reset(seed=int(self.np_random.integers(2**31)), options=options)
         self.acc.reset()
         self._steps = 0
-        self._driver_in_control, self._pending_takeover = False, None
-        self._next_check = self.world.time + self.driver.config.check_interval
+        self.takeover.reset(self.world.time)
         self.world.render(self.np_random, out=self._frame)
         return self.observation(), self._info(None)
 
@@ -205,47 +204,25 @@ class ACCAEnv(gym.Env):
 
     # ------------------------------------------------------------------------------ one interval
     def _drive_interval(self) -> dict[str, Any]:
-        """Drive one interval with the ACC and the driver; the observer sees every check and release."""
-        world, driver, rng = self.world, self.driver, self.np_random
-        intervened = self._driver_in_control or self._pending_takeover is not None
-        direction = self._direction if intervened else None
-        revealed = math.nan
+        """Drive one interval: the driver (:class:`Takeover`) watches every physics step, and whoever is
+        in control drives; the observer sees every check and release."""
+        world, takeover = self.world, self.takeover
+        intervened = takeover.engaged
+        direction = takeover.direction if intervened else None
+        revealed: float | None = None
         driver_zones: set[Zone] = set()  # the zones the ego passed through with the driver in control
         min_gap_acc, speed_sum, interventions = math.inf, 0.0, 0
         for _ in range(self._physics_per_interval):
-            if (
-                not self._driver_in_control
-                and self._pending_takeover is None
-                and world.time >= self._next_check - 1e-9
-            ):
-                self._next_check += driver.config.check_interval
-                gap = world.time_gap
-                decision = driver.decide(gap, rng)
-                self.observer.observe_action(gap, decision)  # a quiet check is evidence too
-                if decision != NONE:
-                    intervened, direction = True, decision
-                    interventions += 1
-                    self._direction = decision
-                    self._pending_takeover = world.time + driver.config.reaction_time
-            if self._pending_takeover is not None and world.time >= self._pending_takeover - 1e-9:
-                self._pending_takeover = None
-                self._driver_in_control = True
-                self._release_at = driver.sample_release_gap(rng)
-                self._taken_at = world.time
-            if self._driver_in_control:
-                gap = world.time_gap
-                if abs(gap - self._release_at) <= driver.config.release_band:
-                    self._driver_in_control = False
-                    revealed = gap
-                    self.observer.observe_release(gap)
-                    self._next_check = world.time + driver.config.check_interval
-                elif world.time - self._taken_at > driver.config.max_intervention:
-                    self._driver_in_control = False  # gives up without a clear preference: no evidence
-                    self._next_check = world.time + driver.config.check_interval
-            if self._driver_in_control:
+            tick = takeover.tick(world.time, world.time_gap, self.np_random)
+            if tick.intervention is not None:
+                intervened, direction = True, tick.intervention
+                interventions += 1
+            if tick.revealed_gap is not None:
+                revealed = tick.revealed_gap
+            if takeover.in_control:
                 driver_zones.add(world.zone)
                 accel = _DRIVER_CONTROL.acceleration(
-                    world.distance, world.ego_speed, world.lead_speed, self._release_at
+                    world.distance, world.ego_speed, world.lead_speed, takeover.release_at
                 )
             else:
                 accel = self.acc.acceleration(self.acc_env)
@@ -294,7 +271,7 @@ class ACCAEnv(gym.Env):
             "set_gap": self.set_gap,
             "intervened": intervened,
             "direction": {None: None, 1: "brake", 2: "accelerate"}[direction],
-            "revealed_gap": outcome.get("revealed_gap", math.nan),
+            "revealed_gap": outcome.get("revealed_gap"),  # None: nobody handed back
             "success": not intervened,
             "collision": bool(outcome.get("collision", False)),
             "gap": self.world.time_gap,

@@ -6,7 +6,6 @@ weights are non-negative (the signs live in the terms), so a config cannot turn 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, fields
 from typing import Any
@@ -102,19 +101,19 @@ class ACCAReward:
         *,
         intervened: bool,
         driver_zones: Collection[Zone],
-        revealed_gap: float,
+        revealed_gap: float | None,
         collided: bool,
         mean_speed: float,
         set_gap: float,
         gap_now: float,
     ) -> dict[str, float]:
         """The terms of one decision interval. ``driver_zones`` are the zones the ego passed with the
-        driver in control; ``revealed_gap`` is where they handed back (nan if they did not, and then
+        driver in control; ``revealed_gap`` is where they handed back (None if they did not, and then
         ``gap_now``, the gap at the interval's end, stands in for it)."""
         disagreement = 0.0
         # eq. (4): r_colorzone * r_driver = 1 when the driver drove the ego in the yellow or green zone
         if intervened and (Zone.YELLOW in driver_zones or Zone.GREEN in driver_zones):
-            reference = revealed_gap if math.isfinite(revealed_gap) else gap_now
+            reference = gap_now if revealed_gap is None else revealed_gap
             disagreement = -self.disagreement * abs(set_gap - reference)
         raw = {
             "collision": -self.collision if collided else 0.0,

@@ -70,7 +70,7 @@ def test_extras_the_env_does_not_report_fail_in_one_line(tmp_path, dqn, error):
 
 
 def test_relabelling_needs_a_goal_conditioned_env(tmp_path):
-    with pytest.raises(ValueError, match="goal_key and compute_reward"):
+    with pytest.raises(ValueError, match="goal_key and reward_for_goal"):
         Trainer(
             chain.ChainEnv,
             DQNConfig(relabel_fraction=0.5, network=NetworkConfig(backbone="mlp")),

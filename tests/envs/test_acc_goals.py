@@ -24,16 +24,16 @@ def random_steps(env: ACCEnv, steps: int, seed: int = 0) -> list[tuple[float, di
     return out
 
 
-def test_compute_reward_is_the_step_reward_for_any_set_gap():
+def test_reward_for_goal_is_the_step_reward_for_any_set_gap():
     env = ACCEnv(TRACKING)
     steps = random_steps(env, 600)
     achieved = np.array([info["achieved"] for _, info in steps])
     assert {info["zone"] for _, info in steps} == {"red", "yellow", "green", "free"}
     assert achieved[:, 2].any()  # collisions too
-    own = env.compute_reward(achieved, np.array([info["set_gap"] for _, info in steps]))
+    own = env.reward_for_goal(achieved, np.array([info["set_gap"] for _, info in steps]))
     np.testing.assert_allclose(own, [r for r, _ in steps], rtol=1e-5, atol=1e-6)
     # under another set gap only the tracking term moves, by exactly its weight times the change in error
-    other = env.compute_reward(achieved, np.full(len(steps), 3.0))
+    other = env.reward_for_goal(achieved, np.full(len(steps), 3.0))
     reward = env.config.reward
     set_gaps = np.array([info["set_gap"] for _, info in steps])
     error_own = np.minimum(np.abs(achieved[:, 0] - set_gaps), reward.gap_error_cap)

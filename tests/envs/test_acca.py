@@ -60,7 +60,7 @@ def test_an_intervention_is_reported_with_its_direction_and_revealed_gap():
     env.reset(seed=0)
     infos = [env.step(KEEP)[4] for _ in range(4)]
     assert not infos[0]["success"] and infos[0]["intervened"] and infos[0]["direction"] == "accelerate"
-    revealed = [i["revealed_gap"] for i in infos if math.isfinite(i["revealed_gap"])]
+    revealed = [i["revealed_gap"] for i in infos if i["revealed_gap"] is not None]
     assert revealed and all(abs(r - env.driver.preferred_gap) < 0.4 for r in revealed)
 
 
@@ -90,7 +90,7 @@ def test_the_disagreement_grows_with_the_set_gap_even_when_the_driver_releases_i
         env = ACCAEnv({"driver": "aggressive", "initial_set_gap": start})
         env.reset(seed=0)
         infos = [env.step(KEEP)[4] for _ in range(6)]
-        revealed = [i for i in infos if math.isfinite(i["revealed_gap"])]
+        revealed = [i for i in infos if i["revealed_gap"] is not None]
         assert revealed and min(i["revealed_gap"] for i in revealed) < 1.0
         penalties[start] = np.mean([i["reward_terms"]["disagreement"] for i in revealed])
     assert penalties[5.0] < penalties[2.0] < 0.0

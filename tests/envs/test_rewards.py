@@ -90,7 +90,7 @@ ACCA_WEIGHTS = st.builds(
     r=ACCA_WEIGHTS,
     intervened=st.booleans(),
     driver_zones=st.sets(ZONES),
-    revealed=st.one_of(st.just(math.nan), st.floats(0.3, 9.0)),
+    revealed=st.one_of(st.none(), st.floats(0.3, 9.0)),
     collided=st.booleans(),
     mean_speed=st.floats(0.0, 40.0),
     set_gap=st.floats(1.2, 7.0),
@@ -110,7 +110,7 @@ def test_each_eq4_term_is_its_weight_in_its_own_situation_and_zero_elsewhere(
     )
     s = r.scale
     drove_in_yellow_or_green = intervened and bool(driver_zones & {Zone.YELLOW, Zone.GREEN})
-    reference = gap_now if math.isnan(revealed) else revealed  # where the driver left it
+    reference = gap_now if revealed is None else revealed  # where the driver left it
     expected = -s * r.disagreement * abs(set_gap - reference) if drove_in_yellow_or_green else 0.0
     assert terms["disagreement"] == pytest.approx(expected, abs=1e-9)
     assert terms["collision"] == pytest.approx(-s * r.collision if collided else 0.0)
@@ -126,7 +126,7 @@ def test_the_disagreement_is_the_weighted_distance_to_the_revealed_gap_exactly()
     assert r.terms(**common, driver_zones={Zone.GREEN}, revealed_gap=3.2)["disagreement"] == pytest.approx(
         -1.8
     )
-    assert r.terms(**common, driver_zones={Zone.RED, Zone.YELLOW}, revealed_gap=math.nan)[
+    assert r.terms(**common, driver_zones={Zone.RED, Zone.YELLOW}, revealed_gap=None)[
         "disagreement"
     ] == pytest.approx(-3.5)  # no release in the interval: the gap it ended at
     assert r.terms(**common, driver_zones={Zone.RED}, revealed_gap=3.2)["disagreement"] == 0.0

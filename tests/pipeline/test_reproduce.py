@@ -9,11 +9,11 @@ from pathlib import Path
 import cv2
 import pytest
 
-from dqn_btom.grid import Grid, acc_dir, acca_dir
-from dqn_btom.report import LABELS
-from dqn_btom.reproduce import main, train_commands
+from dqn_btom.pipeline.grid import Grid, acc_dir, acca_dir
+from dqn_btom.pipeline.report import LABELS
+from dqn_btom.pipeline.reproduce import main, train_commands
 
-EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+EXPERIMENTS = Path(__file__).resolve().parents[2] / "experiments"
 
 
 @pytest.mark.parametrize("name", ["paper", "quick"])
@@ -87,7 +87,14 @@ def test_each_acca_sweep_drives_with_the_acc_of_its_weather_and_seed(tmp_path):
 
 
 def reproduce(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "dqn_btom.reproduce", "--grid", str(EXPERIMENTS / "quick.yaml"), *args]
+    command = [
+        sys.executable,
+        "-m",
+        "dqn_btom.pipeline.reproduce",
+        "--grid",
+        str(EXPERIMENTS / "quick.yaml"),
+        *args,
+    ]
     result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
     return result

@@ -5,9 +5,9 @@
   frame tells the gap.
 - **Control**: the true-state constant-time-gap controller restricted to the ACC's discrete actions and
   decision period (``ClassicalACCPolicy``), put through the same set-gap step as the learned ACC
-  (:func:`dqn_btom.evaluate.set_gap_tracking`), says what the action set allows.
+  (:func:`dqn_btom.pipeline.evaluate.set_gap_tracking`), says what the action set allows.
 
-``python -m dqn_btom.ceilings [--weathers ...] [--frames N] [--epochs E]`` prints one JSON line per
+``python -m dqn_btom.pipeline.ceilings [--weathers ...] [--frames N] [--epochs E]`` prints one JSON line per
 measurement.
 """
 
@@ -26,7 +26,7 @@ import torch
 from dqn_btom.controllers import ClassicalACCPolicy
 from dqn_btom.dqn import NetworkConfig, QNetwork
 from dqn_btom.envs import ACCConfig
-from dqn_btom.evaluate import set_gap_tracking
+from dqn_btom.pipeline.evaluate import set_gap_tracking
 from dqn_btom.world import CameraConfig, World, WorldConfig
 
 
@@ -94,7 +94,9 @@ def control_ceiling(weather: str) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m dqn_btom.ceilings", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m dqn_btom.pipeline.ceilings", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--weathers", nargs="+", default=["clear_noon", "wet_sunset"])
     parser.add_argument("--frames", type=int, default=6000)
     parser.add_argument("--epochs", type=int, default=25)

@@ -3,9 +3,9 @@ import dataclasses
 import pytest
 from hydra import compose, initialize_config_module
 
-from dqn_btom import config
 from dqn_btom.dqn import DQNConfig
 from dqn_btom.envs import ACCAConfig, ACCConfig
+from dqn_btom.pipeline import config
 
 
 def plan(*overrides: str) -> config.Plan:

@@ -1,6 +1,6 @@
 import platform
 
-from dqn_btom.machine import cores, cpu_model, describe
+from dqn_btom.pipeline.machine import cores, cpu_model, describe
 
 
 def test_the_machine_line_names_the_cpu_model_the_cores_and_python():

@@ -5,7 +5,7 @@ import pytest
 from dqn_btom.controllers import ClassicalACCPolicy
 from dqn_btom.envs import ACCAEnv, ACCConfig
 from dqn_btom.envs.acca import DECREASE
-from dqn_btom.evaluate import (
+from dqn_btom.pipeline.evaluate import (
     SAFETY_LEADS,
     TRACKING_SET_GAPS,
     acc_metrics,

@@ -1,5 +1,5 @@
 """A reproduction grid (one YAML file in ``experiments/``) and where its runs live: the layout that
-:mod:`dqn_btom.reproduce` writes and :mod:`dqn_btom.report` reads."""
+:mod:`dqn_btom.pipeline.reproduce` writes and :mod:`dqn_btom.pipeline.report` reads."""
 
 from __future__ import annotations
 

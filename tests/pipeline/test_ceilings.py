@@ -3,8 +3,8 @@ control ceiling is the classical controller through the learned ACC's own protoc
 
 import json
 
-from dqn_btom.ceilings import main, perception_probe
 from dqn_btom.dqn import NetworkConfig
+from dqn_btom.pipeline.ceilings import main, perception_probe
 
 
 def test_the_perception_probe_reads_the_gap_far_better_than_a_constant_guess():

@@ -84,14 +84,19 @@ def update_readme(summary: dict[str, Any], readme: Path) -> bool:
         return False
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
-    note = "<!-- written by dqn_btom.report from results/summary.json: do not edit by hand -->"
+    note = "<!-- written by dqn_btom.pipeline.report from results/summary.json: do not edit by hand -->"
     readme.write_text(head + "\n".join([BEGIN, note, *headline(summary), END]) + tail)
     return True
 
 
 def write(summary: dict[str, Any], path: Path) -> None:
     results = path.parent
-    lines = ["# Results", "", "Written by `dqn_btom.report` from `summary.json`; do not edit by hand.", ""]
+    lines = [
+        "# Results",
+        "",
+        "Written by `dqn_btom.pipeline.report` from `summary.json`; do not edit by hand.",
+        "",
+    ]
     lines += headline(summary)
     lines += [
         "",

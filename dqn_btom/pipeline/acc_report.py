@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from dqn_btom.grid import Grid
+    from dqn_btom.pipeline.grid import Grid
 
 # The bounds on the mean |held - set| after a 1 s step: tight up to 4.4 s, looser at 5.1 and 6 s,
 # where even the true-state classical controller on these actions is 0.4 s off.

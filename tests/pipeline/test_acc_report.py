@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from dqn_btom.acc_report import acc_targets, markdown, safety_rows, tracking_bound, tracking_rows
-from dqn_btom.grid import Grid
+from dqn_btom.pipeline.acc_report import acc_targets, markdown, safety_rows, tracking_bound, tracking_rows
+from dqn_btom.pipeline.grid import Grid
 
 GRID = Grid("g", "quick", (0, 1), ("clear_noon",), ("aggressive",))
 GAPS = (1.2, 4.4, 6.0)

@@ -1,6 +1,6 @@
 """The results page is written from the summary: each target's verdict and its measured values."""
 
-from dqn_btom.results_page import update_readme, write
+from dqn_btom.pipeline.results_page import update_readme, write
 
 
 def test_the_page_shows_each_target_with_its_numbers_and_the_tables_beside_it(tmp_path):

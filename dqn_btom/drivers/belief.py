@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dqn_btom.drivers import DriverModel
+from dqn_btom.drivers.model import DriverModel
 
 
 @dataclass(frozen=True)

@@ -12,15 +12,15 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from dqn_btom.dqn import checkpoint
 from dqn_btom.drivers import load_driver
-from dqn_btom.report import scalars
-from dqn_btom.train import task_overrides
+from dqn_btom.pipeline.report import scalars
+from dqn_btom.pipeline.train import task_overrides
 
 QUICK = ["experiment=quick", "progress=false", "threads=1"]
 
 
 def run(cwd: Path, *args: str, entry: str = "main", check: bool = True) -> subprocess.CompletedProcess:
     """Run dqn-btom-train (``main``) or dqn-btom-eval (``eval_main``) as a user would, in ``cwd``."""
-    command = [sys.executable, "-c", f"from dqn_btom.train import {entry}; {entry}()", *args]
+    command = [sys.executable, "-c", f"from dqn_btom.pipeline.train import {entry}; {entry}()", *args]
     result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=600)
     if check:
         assert result.returncode == 0, result.stderr[-2000:]
@@ -167,7 +167,7 @@ def save_then_die(path, payload):
     if str(path).endswith("last.pt") and int(payload["global_step"]) >= 60:
         os.kill(os.getpid(), signal.SIGKILL)
 checkpoint.save = save_then_die
-from dqn_btom.train import main
+from dqn_btom.pipeline.train import main
 main()
 """
 

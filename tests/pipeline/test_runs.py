@@ -3,7 +3,7 @@ import math
 import pytest
 import yaml
 
-from dqn_btom import runs
+from dqn_btom.pipeline import runs
 
 CONFIG = {"seed": 0, "threads": 2, "progress": True, "agent": {"name": "acc", "acc_checkpoint": None}}
 

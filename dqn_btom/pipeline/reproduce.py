@@ -10,7 +10,7 @@ Stages, each a plain command a user could type:
 3. the baseline assistants (fixed gap, oracle, belief-greedy) on the same envs, evaluated exactly as the
    DQN runs are (same episodes, same seeds), and the ACC's control ceiling (the true-state classical
    controller on the ACC's own actions) through the ACC's evaluation;
-4. :mod:`dqn_btom.report`: figures, tables and ``summary.json`` in the results folder.
+4. :mod:`dqn_btom.pipeline.report`: figures, tables and ``summary.json`` in the results folder.
 
 Run folders are ``<runs>/<grid>/acc/<weather>-seed<k>`` and
 ``<runs>/<grid>/acca/<driver>-<weather>-belief_<True|False>[-classical]-seed<k>``. Every run is started with
@@ -33,11 +33,11 @@ from typing import Any
 
 from joblib import Parallel, delayed
 
-from dqn_btom import config as schema
-from dqn_btom import machine, runs
 from dqn_btom.controllers import BASELINES, ClassicalACCPolicy, baseline_assistants
-from dqn_btom.evaluate import EVAL_SEED_OFFSET, evaluate_policy, lead_safety, set_gap_tracking
-from dqn_btom.grid import (
+from dqn_btom.pipeline import config as schema
+from dqn_btom.pipeline import machine, runs
+from dqn_btom.pipeline.evaluate import EVAL_SEED_OFFSET, evaluate_policy, lead_safety, set_gap_tracking
+from dqn_btom.pipeline.grid import (
     ACC_RUN,
     ACCA_RUN,
     IN_SWEEP,
@@ -154,7 +154,7 @@ def evaluate_control_ceiling(grid: Grid, weather: str, out: Path) -> dict[str, A
 
 # ------------------------------------------------------------------------------ the pipeline
 def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -> dict[str, Any]:
-    from dqn_btom import report
+    from dqn_btom.pipeline import report
 
     root = (runs_root / grid.name).resolve()
     started = time.perf_counter()
@@ -162,7 +162,7 @@ def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -
     for args in train_commands(grid, root, force):
         commands.append("dqn-btom-train " + shlex.join(args))
         print(f"\n$ {commands[-1]}", flush=True)
-        subprocess.run([sys.executable, "-m", "dqn_btom.train", *args], check=True)
+        subprocess.run([sys.executable, "-m", "dqn_btom.pipeline.train", *args], check=True)
     jobs = [
         (_baseline_overrides(grid, root, d, w, s, acc), baselines_path(root, d, w, s, acc))
         for acc in accs(grid)
@@ -195,7 +195,7 @@ def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -
 
 def _update_readme(summary: dict[str, Any], results: Path) -> None:
     """The project's own results (``results/``) also rewrite the README's results block."""
-    from dqn_btom import results_page
+    from dqn_btom.pipeline import results_page
 
     if results.resolve() == Path("results").resolve():
         results_page.update_readme(summary, Path("README.md"))
@@ -214,7 +214,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     except (ValueError, TypeError) as error:
         parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
     if args.report_only:
-        from dqn_btom import report
+        from dqn_btom.pipeline import report
 
         root = (Path(args.runs) / grid.name).resolve()
         try:

@@ -4,9 +4,9 @@ import re
 import numpy as np
 import pytest
 
-from dqn_btom.belief import BeliefConfig, BeliefFilter, InversePlanner
 from dqn_btom.controllers import FixedGapAssistant
 from dqn_btom.drivers import ACCELERATE, BRAKE, NONE, DriverModel, load_driver
+from dqn_btom.drivers.belief import BeliefConfig, BeliefFilter, InversePlanner
 from dqn_btom.envs import ACCAEnv
 from dqn_btom.world import load_weather
 
@@ -92,7 +92,7 @@ def test_posterior_mean_within_0_3_s_after_at_most_5_interventions(weather, thet
     interventions = 0
     while interventions < 5:
         _, _, terminated, truncated, info = env.step(FixedGapAssistant().act({}, {}))
-        interventions += int(np.isfinite(info["revealed_gap"]))
+        interventions += int(info["revealed_gap"] is not None)
         assert not (terminated or truncated)
     print(f"theta {theta} in {weather}: posterior mean {info['belief_mean']:.2f} +- {info['belief_std']:.2f}")
     assert abs(info["belief_mean"] - theta) <= 0.3

@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from dqn_btom import acc_report, results_page, runs
 from dqn_btom.controllers import BASELINES
-from dqn_btom.grid import Grid, acc_dir, acca_dir, accs, baselines_path, ceiling_path
+from dqn_btom.pipeline import acc_report, results_page, runs
+from dqn_btom.pipeline.grid import Grid, acc_dir, acca_dir, accs, baselines_path, ceiling_path
 
 # Table 1 of the paper (clear weather only).
 PAPER_TABLE1 = {

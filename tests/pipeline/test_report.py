@@ -2,8 +2,8 @@ import math
 
 import pytest
 
-from dqn_btom.grid import Grid
-from dqn_btom.report import (
+from dqn_btom.pipeline.grid import Grid
+from dqn_btom.pipeline.report import (
     ASSISTANTS_ON,
     PAPER_TABLE1,
     ablation_rows,

@@ -23,10 +23,10 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.tensorboard import SummaryWriter
 
-from dqn_btom import config as schema
-from dqn_btom import runs
 from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
-from dqn_btom.evaluate import (
+from dqn_btom.pipeline import config as schema
+from dqn_btom.pipeline import runs
+from dqn_btom.pipeline.evaluate import (
     EVAL_SEED_OFFSET,
     Policy,
     acc_metrics,
@@ -207,7 +207,7 @@ def _evaluate(agent: DQNAgent, plan: schema.Plan, episodes: int, seed: int) -> d
     return metrics
 
 
-@hydra.main(config_path="conf", config_name="config", version_base="1.3")
+@hydra.main(config_path="pkg://dqn_btom.conf", config_name="config", version_base="1.3")
 def _train_main(cfg: DictConfig) -> None:
     _train(cfg)
 

@@ -1,0 +1,98 @@
+"""The package's layout is its data flow: world -> drivers -> envs -> dqn -> pipeline, no import cycles.
+
+Imports are read from the source (every ``import`` statement, also those inside functions), so a lazy
+import that closes a cycle is caught as well.
+"""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1] / "dqn_btom"
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {_module_name(p): p for p in ROOT.rglob("*.py")}
+
+
+def _imports(name: str) -> set[str]:
+    """The package modules ``name`` imports; ``from pkg import sub`` counts as importing ``pkg.sub``."""
+    found = set()
+    for node in ast.walk(ast.parse(MODULES[name].read_text())):
+        if isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            for alias in node.names:
+                sub = f"{node.module}.{alias.name}"
+                found.add(sub if sub in MODULES else node.module)
+    return {m for m in found if m in MODULES and m != name}
+
+
+GRAPH = {name: _imports(name) for name in MODULES}
+
+
+def _cycle() -> list[str] | None:
+    """One import cycle as a list of modules, or None."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+
+    def visit(node: str, path: list[str]) -> list[str] | None:
+        state[node] = 1
+        for nxt in sorted(GRAPH[node]):
+            if state.get(nxt) == 1:
+                return [*path[path.index(nxt) :], nxt] if nxt in path else [node, nxt]
+            if nxt not in state and (found := visit(nxt, [*path, nxt])):
+                return found
+        state[node] = 2
+        return None
+
+    for start in sorted(GRAPH):
+        if start not in state and (found := visit(start, [start])):
+            return found
+    return None
+
+
+def test_no_module_imports_itself_back_through_others():
+    assert _cycle() is None, " -> ".join(_cycle() or [])
+
+
+def test_the_walker_finds_a_cycle_where_there_is_one(monkeypatch):
+    monkeypatch.setitem(GRAPH, "dqn_btom.world.world", {*GRAPH["dqn_btom.world.world"], "dqn_btom.envs.acc"})
+    assert _cycle() is not None
+
+
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+# what each layer may import besides itself and the leaf helpers (presets)
+ALLOWED = {
+    "world": set(),
+    "drivers": {"world"},
+    "controllers": set(),
+    "envs": {"world", "drivers", "controllers"},
+    "dqn": set(),  # the learner knows nothing of driving: it also learns CartPole
+    "pipeline": {"world", "drivers", "controllers", "envs", "dqn"},
+}
+# the one narrow door from the envs to the learner: a trained ACC driving inside the ACCA
+LEARNER_DOOR = "dqn_btom.envs.acc_policies"
+
+
+@pytest.mark.parametrize("layer", sorted(ALLOWED))
+def test_each_layer_imports_only_what_lies_upstream_of_it(layer):
+    wrong = {}
+    for module, imported in GRAPH.items():
+        if _layer(module) != layer:
+            continue
+        allowed = ALLOWED[layer] | {layer, "presets", ""}
+        if module == LEARNER_DOOR:
+            allowed = allowed | {"dqn"}
+        bad = {m for m in imported if _layer(m) not in allowed}
+        if bad:
+            wrong[module] = sorted(bad)
+    assert wrong == {}
