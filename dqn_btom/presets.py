@@ -11,7 +11,7 @@ import dataclasses
 import math
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -85,6 +85,18 @@ def require_finite(instance: Any, where: str) -> None:
         values = value if isinstance(value, tuple) else (value,)
         if any(isinstance(v, float) and not math.isfinite(v) for v in values):
             raise ValueError(f"{where}.{f.name} must be finite, got {value!r}")
+
+
+def non_finite(data: Any, where: str = "") -> Iterator[tuple[str, float]]:
+    """(dotted key, value) of every nan or infinite float in nested plain data (mappings and lists)."""
+    if isinstance(data, Mapping):
+        for key, value in data.items():
+            yield from non_finite(value, f"{where}.{key}" if where else str(key))
+    elif isinstance(data, (list, tuple)):
+        for index, value in enumerate(data):
+            yield from non_finite(value, f"{where}[{index}]")
+    elif isinstance(data, float) and not math.isfinite(data):
+        yield where, data
 
 
 def _coerce(value: Any, hint: Any, where: str) -> Any:

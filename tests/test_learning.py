@@ -7,14 +7,14 @@ import pytest
 from dqn_btom.controllers import baseline_assistants
 from dqn_btom.dqn import Trainer
 from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP
-from dqn_btom.pipeline import config as schema
-from dqn_btom.pipeline.evaluate import EVAL_SEED_OFFSET, evaluate_policy, set_gap_tracking
+from dqn_btom.pipeline import config as builder
+from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy, set_gap_tracking
 
 pytestmark = pytest.mark.slow
 
 
 def trained(tmp_path, overrides, threads=2):
-    cfg, plan = schema.compose_plan([*overrides, "progress=false", f"threads={threads}"])
+    cfg, plan = builder.compose_plan([*overrides, "progress=false", f"threads={threads}"])
     trainer = Trainer(plan.make_env, plan.dqn, plan.train, tmp_path)
     trainer.run()
     return trainer.agent, plan, cfg
@@ -24,7 +24,7 @@ def trained(tmp_path, overrides, threads=2):
 def test_the_trained_acc_beats_random_and_every_constant_acceleration(tmp_path, seed):
     overrides = ["agent=acc", "experiment=paper", "experiment.total_timesteps=1500", "camera_size=[36,64]"]
     agent, plan, cfg = trained(tmp_path, [*overrides, "backbone.width=16", f"seed={seed}"], threads=1)
-    episodes, eval_seed = 10, cfg.seed + EVAL_SEED_OFFSET
+    episodes, eval_seed = 10, cfg.seed + SEEDS.metrics
     greedy = lambda obs, _: agent.act(obs, eval_mode=True)  # noqa: E731
     learned = evaluate_policy(plan.make_env(), greedy, episodes, eval_seed)
     rng = np.random.default_rng(0)
@@ -57,10 +57,8 @@ def test_the_trained_acc_holds_two_set_gaps_apart_far_better_than_keeping_its_sp
     greedy = lambda obs, _: agent.act(obs, eval_mode=True)  # noqa: E731
     hold_speed = plan.env_config.accelerations.index(0.0)
     gaps = (2.4, 5.4)
-    learned = set_gap_tracking(plan.env_config, greedy, gaps, seed=cfg.seed + EVAL_SEED_OFFSET)
-    keep = set_gap_tracking(
-        plan.env_config, lambda obs, _: hold_speed, gaps, seed=cfg.seed + EVAL_SEED_OFFSET
-    )
+    learned = set_gap_tracking(plan.env_config, greedy, gaps, seed=cfg.seed + SEEDS.metrics)
+    keep = set_gap_tracking(plan.env_config, lambda obs, _: hold_speed, gaps, seed=cfg.seed + SEEDS.metrics)
     print("held", [(r["set_gap"], round(r["held"], 2), round(r["error"], 2)) for r in learned["rows"]])
     low, high = learned["rows"]
     assert high["held"] - low["held"] > 2.0  # it holds them apart, as asked (3 s); measured: 3.2 s
@@ -78,7 +76,7 @@ def acca_success(tmp_path, seed: int) -> dict[str, float]:
     # the classical ACC drives (agent.acc_checkpoint=null) so that only the assistant learns here
     overrides = ["agent=acca", MIDDLE_DRIVER, "experiment=paper", "camera_size=[36,64]", "backbone.width=16"]
     agent, plan, cfg = trained(tmp_path, [*overrides, "experiment.total_timesteps=1500", f"seed={seed}"], 1)
-    episodes, eval_seed = 10, cfg.seed + EVAL_SEED_OFFSET
+    episodes, eval_seed = 10, cfg.seed + SEEDS.metrics
     c = plan.make_env().unwrapped.config
     policies = {
         "trained": lambda obs, _: agent.act(obs, eval_mode=True),

@@ -6,7 +6,7 @@ Nothing here knows about driving; the same code learns CartPole.
 from dqn_btom.dqn.agent import DQNAgent, DQNConfig
 from dqn_btom.dqn.networks import HeadConfig, NetworkConfig, QNetwork, count_macs, count_parameters
 from dqn_btom.dqn.replay import Batch, ReplayBuffer
-from dqn_btom.dqn.trainer import TrainConfig, Trainer, evaluate, train
+from dqn_btom.dqn.trainer import TrainConfig, Trainer, evaluate, rollout, train
 
 __all__ = [
     "Batch",
@@ -21,5 +21,6 @@ __all__ = [
     "count_macs",
     "count_parameters",
     "evaluate",
+    "rollout",
     "train",
 ]

@@ -42,6 +42,10 @@ class TrainConfig:
     frame_stack: int = 1  # how many frames the env stacks into its image (the buffer rebuilds them)
     eval_interval: int = 0  # 0: evaluate only at the end
     eval_episodes: int = 10
+    eval_seed_offset: int = 10_000  # evaluations run from seed + this: episodes never trained on
+    # False: no evaluation at the end (the caller evaluates the final weights itself); with no evaluation
+    # at all, best.pt holds the final weights, the only candidate
+    final_evaluation: bool = True
     stop_at_return: float | None = None  # end early once an evaluation's mean return reaches this
     checkpoint_interval: int = 10_000
     save_replay: bool = True
@@ -63,18 +67,33 @@ class TrainConfig:
             raise ValueError(f"train.eval_interval must be >= 0, got {self.eval_interval}")
 
 
-def evaluate(env: gym.Env, agent: DQNAgent, episodes: int, seed: int) -> list[float]:
-    """Greedy returns over ``episodes`` episodes; the first reset is seeded, the rest continue the run."""
+def rollout(
+    env: gym.Env,
+    act: Callable[[Any, dict[str, Any]], int],
+    episodes: int,
+    seed: int,
+    on_step: Callable[[dict[str, Any]], None] | None = None,
+) -> list[float]:
+    """The one greedy-evaluation loop: ``episodes`` returns of ``act(obs, info)``. Only the first reset
+    is seeded: the episodes after it continue one run (an env whose state persists across episodes is
+    evaluated the way it is used). ``on_step`` sees every step's info."""
     returns = []
     for episode in range(episodes):
-        obs, _ = env.reset(seed=seed) if episode == 0 else env.reset()
+        obs, info = env.reset(seed=seed) if episode == 0 else env.reset()
         total, done = 0.0, False
         while not done:
-            obs, reward, terminated, truncated, _ = env.step(agent.act(obs, eval_mode=True))
+            obs, reward, terminated, truncated, info = env.step(act(obs, info))
             total += float(reward)
             done = terminated or truncated
+            if on_step is not None:
+                on_step(info)
         returns.append(total)
     return returns
+
+
+def evaluate(env: gym.Env, agent: DQNAgent, episodes: int, seed: int) -> list[float]:
+    """Greedy returns of ``agent`` over ``episodes`` episodes (:func:`rollout`)."""
+    return rollout(env, lambda obs, _info: agent.act(obs, eval_mode=True), episodes, seed)
 
 
 class Trainer:
@@ -156,8 +175,10 @@ class Trainer:
         if not path.exists():
             return False
         state = checkpoint.load(path, required=("agent", "env_rng", "global_step", "episodes"))
-        saved = {k: v for k, v in state["train_config"].items() if k not in ("total_timesteps", "progress")}
-        current = {k: v for k, v in asdict(self.config).items() if k not in ("total_timesteps", "progress")}
+        free = ("total_timesteps", "progress", "final_evaluation")  # may change on a resume
+        defaults = asdict(TrainConfig())  # keys added since the checkpoint was written: their defaults
+        saved = {k: v for k, v in {**defaults, **state["train_config"]}.items() if k not in free}
+        current = {k: v for k, v in asdict(self.config).items() if k not in free}
         if saved != current:
             changed = sorted(k for k in current if saved.get(k) != current[k])
             raise ValueError(
@@ -182,7 +203,7 @@ class Trainer:
     def run(self, resume: bool = False) -> dict[str, Any]:
         c, d = self.config, self.dqn
         resumed = resume and self.restore()
-        if resumed and self.global_step >= c.total_timesteps and self.evaluations:
+        if resumed and self.global_step >= c.total_timesteps and (self.evaluations or not c.final_evaluation):
             return self._summary(0.0)  # nothing left to do: the run had finished
         writer = SummaryWriter(
             str(self.run_dir / "tensorboard"), purge_step=self.global_step + 1 if resumed else None
@@ -236,15 +257,19 @@ class Trainer:
             self.buffer.start_episode(obs, self._step_extras(info))
             episode_return, episode_length = 0.0, 0
         bar.close()
-        if not stop:
+        evaluated_here = bool(self.evaluations) and self.evaluations[-1]["step"] == self.global_step
+        if not stop and c.final_evaluation and not evaluated_here:  # the same weights are not scored twice
             self._evaluate(writer)
+        if not self.evaluations:
+            self._save_best()
         self.save()
         writer.close()
         return self._summary(time.perf_counter() - start_time)
 
     def _evaluate(self, writer: SummaryWriter) -> bool:
         """Greedy evaluation on the eval env; keeps the best weights. True when the goal is reached."""
-        returns = evaluate(self.eval_env, self.agent, self.config.eval_episodes, self.config.seed + 10_000)
+        c = self.config
+        returns = evaluate(self.eval_env, self.agent, c.eval_episodes, c.seed + c.eval_seed_offset)
         mean = float(np.mean(returns))
         score = mean if self.score is None else float(self.score(self.agent))
         # a run resumed from before scores were recorded scored by its mean return
@@ -261,26 +286,23 @@ class Trainer:
         if self.score is not None:
             writer.add_scalar("eval/score", score, self.global_step)
         if score > best or not self.evaluations[:-1]:  # the first evaluation always writes best.pt
-            checkpoint.save(
-                self.checkpoint_dir / BEST,
-                {
-                    "agent": self.agent.state_dict(),
-                    "global_step": self.global_step,
-                    "env_config": self._env_config(),
-                },
-            )
+            self._save_best()
         goal = self.config.stop_at_return
         return goal is not None and mean >= goal
 
+    def _save_best(self) -> None:
+        state = {"agent": self.agent.state_dict(), "global_step": self.global_step}
+        checkpoint.save(self.checkpoint_dir / BEST, {**state, "env_config": self._env_config()})
+
     def _summary(self, wall_time: float) -> dict[str, Any]:
-        final = self.evaluations[-1]
+        final = self.evaluations[-1] if self.evaluations else {}  # none: the caller evaluates
         summary = {
             "global_step": self.global_step,
             "episodes": self.episodes,
             "updates": self.agent.updates,
-            "eval_mean_return": final["mean_return"],
-            "eval_std_return": final["std_return"],
-            "best_eval_return": max(e["mean_return"] for e in self.evaluations),
+            "eval_mean_return": final.get("mean_return"),
+            "eval_std_return": final.get("std_return"),
+            "best_eval_return": max((e["mean_return"] for e in self.evaluations), default=None),
             "evaluations": self.evaluations,
             "wall_time_s": wall_time,
         }

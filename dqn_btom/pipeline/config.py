@@ -1,199 +1,124 @@
-"""Hydra configuration: the schema in Hydra's ConfigStore, and the one place a composed config becomes the
+"""The one builder: a composed Hydra config (typed by ``dqn_btom/pipeline/schema.py``) becomes the
 package's validated dataclasses (envs, learner, training loop).
 
-Hydra types the root, the agent, the experiment and the backbone against the schema below; the
-weather, lead and driver groups go through the same strict builders as their presets (unknown keys,
-wrong types and out-of-range values fail in one line). :func:`build_plan` has no side effects, so an
-entry point can validate everything before it writes anything.
+Hydra has checked every key's name and type; the builder adds the checks a type cannot say (ranges,
+finiteness, keys for another task) through the same strict constructors the presets use, so every error
+is one line. :func:`build_plan` has no side effects: an entry point validates everything before it
+writes anything.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import typing
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from typing import Any
 
 import gymnasium as gym
 from hydra import compose, initialize_config_module
-from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from dqn_btom import presets
-from dqn_btom.dqn import DQNConfig, HeadConfig, NetworkConfig, TrainConfig
-from dqn_btom.drivers import DriverConfig, load_driver
-from dqn_btom.envs import ACCAConfig, ACCAEnv, ACCConfig, ACCEnv
-from dqn_btom.world import Weather, load_lead_profile, load_weather
-
-AGENTS = ("acc", "acca", "gym")
-
-
-def _schema_of(cls: type, name: str, exclude: tuple[str, ...] = ()) -> type:
-    """A mutable twin of one of the package's frozen config dataclasses, for Hydra to type-check against:
-    the same fields, types and defaults, so the schema can never drift from the code."""
-    hints = typing.get_type_hints(cls)
-    specs = []
-    for f in dataclasses.fields(cls):
-        if f.name in exclude:
-            continue
-        default = {"default": f.default} if f.default is not dataclasses.MISSING else {}
-        if f.default_factory is not dataclasses.MISSING:
-            default = {"default_factory": f.default_factory}
-        specs.append((f.name, hints[f.name], field(**default) if default else field()))
-    schema = dataclasses.make_dataclass(name, specs)
-    schema.__module__ = __name__  # picklable by name, so joblib's workers find it
-    return schema
-
-
-# the network comes from the backbone group; learning_starts and buffer_size from the experiment
-DQNSchema = _schema_of(DQNConfig, "DQNSchema", exclude=("network", "learning_starts", "buffer_size"))
-BackboneSchema = _schema_of(NetworkConfig, "BackboneSchema", exclude=("head",))  # the head: the agent's
-HeadSchema = _schema_of(HeadConfig, "HeadSchema")
-WeatherSchema = _schema_of(Weather, "WeatherSchema", exclude=("name",))  # the name is the option chosen
-DriverSchema = _schema_of(DriverConfig, "DriverSchema", exclude=("name",))
-
-
-@dataclass
-class AgentSchema:
-    name: str = "acc"
-    frame_stack: int = 1
-    env_id: str | None = None  # gym only
-    acc_checkpoint: str | None = None  # acca only: a trained ACC; null = the classical ACC
-    use_belief: bool = False  # acca only
-    env: dict[str, Any] = field(default_factory=dict)  # extra ACCConfig / ACCAConfig keys
-    dqn: DQNSchema = field(default_factory=DQNSchema)  # type: ignore[valid-type]  (network: the backbone)
-    head: HeadSchema = field(default_factory=HeadSchema)  # type: ignore[valid-type]
-
-
-@dataclass
-class ExperimentSchema:
-    name: str = "paper"
-    episodes: int = 100
-    total_timesteps: int | None = None  # default: episodes * max_steps
-    max_steps: int = 15
-    time_limit: float = 30.0
-    initial_set_gap: float = 5.0
-    learning_starts: int = 200
-    buffer_size: int = 10_000
-    eval_episodes: int = 10
-    eval_interval: int = 0  # env steps between evaluations that may replace best.pt; 0: only at the end
-    checkpoint_interval: int = 300
-    frame_every: int = 10  # episodes between camera frames in TensorBoard
-
-
-@dataclass
-class RootSchema:
-    agent: AgentSchema = field(default_factory=AgentSchema)
-    experiment: ExperimentSchema = field(default_factory=ExperimentSchema)
-    backbone: BackboneSchema = field(default_factory=BackboneSchema)  # type: ignore[valid-type]
-    weather: WeatherSchema | None = None  # type: ignore[valid-type]
-    lead: Any = None  # LeadProfile's schedule (pairs) is beyond OmegaConf's types: checked by build_plan
-    driver: DriverSchema | None = None  # type: ignore[valid-type]
-    camera_size: list[int] | None = None
-    seed: int = 0
-    progress: bool = True
-    resume: bool = False
-    reuse: bool = False
-    threads: int = 2
-    checkpoint: str | None = None
-    episodes: int = 20
-
-
-ConfigStore.instance().store(name="schema", node=RootSchema)
+from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig
+from dqn_btom.drivers import load_driver
+from dqn_btom.envs import ACCAConfig, ACCConfig
+from dqn_btom.pipeline.evaluate import SEEDS
+from dqn_btom.pipeline.schema import AGENTS, TASK_KEYS, settable
+from dqn_btom.pipeline.tasks import TASKS, EnvInputs, Task
+from dqn_btom.world import load_lead_profile, load_weather
 
 
 @dataclass(frozen=True)
 class Plan:
-    """What one run needs, validated: how to make its env, the learner and the loop."""
+    """What one run needs, validated: its task, how to make its env, the learner and the loop."""
 
-    agent: str
+    task: Task
     make_env: Callable[[], gym.Env]
     env_config: ACCConfig | ACCAConfig | None
     dqn: DQNConfig
     train: TrainConfig
     frame_every: int
 
+    @property
+    def agent(self) -> str:
+        return self.task.name
+
 
 def _named(group: str, node: Any, choices: dict[str, str]) -> dict[str, Any]:
     mapping = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else dict(node or {})
-    return {"name": choices.get(group, group), **mapping}
+    return {"name": choices.get(group, group), **settable(mapping)}
 
 
-def merged(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
-    """``override`` merged into ``base`` key by key, nested mappings recursively: an override such as
-    ``agent.env.world.camera.height`` changes that key and keeps the world the groups built around it."""
-    out = dict(base)
-    for key, value in override.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = merged(out[key], value)
-        else:
-            out[key] = value
-    return out
+def _plain(node: Any) -> Any:
+    return OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
 
 
-def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
-    """Turn a composed config into validated dataclasses; raises ValueError/TypeError in one line."""
+def _check_task_keys(cfg: DictConfig) -> None:
     agent, exp = cfg.agent, cfg.experiment
     if agent.name not in AGENTS:
         raise ValueError(f"agent.name must be one of {', '.join(AGENTS)}, got {agent.name!r}")
+    for key, (task, default) in TASK_KEYS.items():
+        if agent.name != task and agent.get(key, default) != default:
+            raise ValueError(f"agent.{key} applies to agent={task} only, not to agent={agent.name}")
     if exp.episodes < 1 or exp.max_steps < 1 or exp.eval_episodes < 1 or exp.frame_every < 1:
         raise ValueError("experiment.episodes, max_steps, eval_episodes and frame_every must be >= 1")
-    network = presets.build(
-        NetworkConfig,
-        {**OmegaConf.to_container(cfg.backbone, resolve=True), "head": OmegaConf.to_container(agent.head)},
-        "backbone",
-    )
-    dqn_keys = {"learning_starts": exp.learning_starts, "buffer_size": exp.buffer_size}
-    dqn_keys.update(OmegaConf.to_container(agent.dqn, resolve=True))
+    for key, value in presets.non_finite(resolved(cfg)):  # also the keys this task does not read
+        raise ValueError(f"{key} must be a finite number, got {value}")
+
+
+def _learner(cfg: DictConfig) -> tuple[DQNConfig, TrainConfig]:
+    agent, exp = cfg.agent, cfg.experiment
+    network = presets.build(NetworkConfig, {**_plain(cfg.backbone), "head": _plain(agent.head)}, "backbone")
+    dqn_keys = {"learning_starts": exp.learning_starts, "buffer_size": exp.buffer_size, **_plain(agent.dqn)}
     dqn = replace(presets.build(DQNConfig, dqn_keys, "agent.dqn"), network=network)
     total = exp.total_timesteps or exp.episodes * exp.max_steps
     train = TrainConfig(
         total_timesteps=total,
         seed=cfg.seed,
         threads=cfg.threads,
-        frame_stack=agent.frame_stack if agent.name == "acc" else 1,
+        frame_stack=agent.frame_stack,  # 1 but for the ACC: no other task may set it
         eval_episodes=exp.eval_episodes,
         eval_interval=exp.eval_interval,
+        eval_seed_offset=SEEDS.checkpoint_choice,
+        final_evaluation=exp.eval_interval > 0,  # else train.py's evaluation of the final weights is the one
         checkpoint_interval=exp.checkpoint_interval,
         log_interval=max(1, min(100, total // 20)),
         progress=cfg.progress,
     )
-    driver = load_driver(_named("driver", cfg.driver, choices))  # checked even where unused
-    env_config: ACCConfig | ACCAConfig | None = None
-    if agent.name == "gym":
-        env_id = agent.env_id
-        if not env_id or env_id not in gym.registry:
-            raise ValueError(f"agent.env_id {env_id!r} is not a registered Gymnasium env")
-        make_env: Callable[[], gym.Env] = lambda: gym.make(env_id)  # noqa: E731
-    else:
-        weather = _named("weather", cfg.weather, choices)
-        lead = _named("lead", cfg.lead, choices)
-        load_weather(weather)  # validate now, in one line each
-        load_lead_profile(lead)
-        world: dict[str, Any] = {"weather": weather, "lead": lead}
-        if cfg.camera_size is not None:
-            if len(cfg.camera_size) != 2:
-                raise ValueError(f"camera_size must be [height, width], got {list(cfg.camera_size)}")
-            world["camera"] = {"height": cfg.camera_size[0], "width": cfg.camera_size[1]}
-        acc = {"world": world, "max_steps": exp.max_steps, "time_limit": exp.time_limit}
-        extra = OmegaConf.to_container(agent.env, resolve=True)
-        if agent.name == "acc":
-            env_config = ACCConfig.from_mapping(merged({**acc, "frame_stack": agent.frame_stack}, extra))
-            make_env = lambda: ACCEnv(env_config)  # noqa: E731
-        else:
-            acca = {
-                "acc": acc,
-                "driver": driver,
-                "max_steps": exp.max_steps,
-                "initial_set_gap": exp.initial_set_gap,
-                "use_belief": agent.use_belief,
-                "acc_checkpoint": agent.acc_checkpoint,
-            }
-            env_config = ACCAConfig.from_mapping(merged(acca, extra))
-            ACCAEnv(env_config)  # fails now on a missing or mismatched acc_checkpoint
-            make_env = lambda: ACCAEnv(env_config)  # noqa: E731
-    return Plan(agent.name, make_env, env_config, dqn, train, exp.frame_every)
+    return dqn, train
+
+
+def _env_inputs(cfg: DictConfig, choices: dict[str, str]) -> EnvInputs:
+    """The world the weather, lead and camera-size keys built, and the keys the env reads besides."""
+    weather, lead = _named("weather", cfg.weather, choices), _named("lead", cfg.lead, choices)
+    load_weather(weather)  # validated even where unused (a Gym run), in one line each
+    load_lead_profile(lead)
+    driver = load_driver(_named("driver", cfg.driver, choices))
+    world: dict[str, Any] = {"weather": weather, "lead": lead}
+    if cfg.camera_size is not None:
+        if len(cfg.camera_size) != 2:
+            raise ValueError(f"camera_size must be [height, width], got {list(cfg.camera_size)}")
+        world["camera"] = {"height": cfg.camera_size[0], "width": cfg.camera_size[1]}
+    agent = {k: v for k, v in _plain(cfg.agent).items() if k != "env"}
+    overrides = settable(_plain(cfg.agent.env))
+    return EnvInputs(world, _plain(cfg.experiment), agent, overrides, driver)
+
+
+def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
+    """Turn a composed config into validated dataclasses; raises ValueError/TypeError in one line."""
+    _check_task_keys(cfg)
+    dqn, train = _learner(cfg)
+    task = TASKS[cfg.agent.name]
+    inputs = _env_inputs(cfg, choices)
+    env_config = task.env_config(inputs)
+    agent_keys = inputs.agent
+    return Plan(
+        task,
+        lambda: task.make_env(env_config, agent_keys),
+        env_config,
+        dqn,
+        train,
+        cfg.experiment.frame_every,
+    )
 
 
 def compose_plan(overrides: Sequence[str]) -> tuple[DictConfig, Plan]:
@@ -205,4 +130,9 @@ def compose_plan(overrides: Sequence[str]) -> tuple[DictConfig, Plan]:
 
 def resolved(cfg: DictConfig) -> dict[str, Any]:
     """A composed config as plain data, without Hydra's own node (which resolves only inside an app)."""
-    return OmegaConf.to_container(OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), resolve=True)
+    data = OmegaConf.to_container(OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), resolve=True)
+    if isinstance(data.get("agent"), dict):  # only the keys that were set: the run key's shape
+        data["agent"]["env"] = settable(data["agent"].get("env"))
+    if isinstance(data.get("lead"), dict):
+        data["lead"] = settable(data["lead"])
+    return data

@@ -9,37 +9,40 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from dqn_btom.dqn import rollout
 from dqn_btom.envs import ACCAEnv, ACCConfig, ACCEnv
 from dqn_btom.world import Zone
 
 Policy = Callable[[Any, dict[str, Any]], int]
-EVAL_SEED_OFFSET = 20_000  # a run of seed k is evaluated from seed k + 20000: episodes it never trained on
+
+
+@dataclass(frozen=True)
+class EvaluationSeeds:
+    """Every evaluation's seeds, in one place. A run of seed k trains on episodes drawn from seed k; each
+    evaluation below starts from its own offset, so none replays a training episode or another's."""
+
+    validation: int = 7_000  # absolute: the drives that score best.pt for an ACC (``tracking_score``)
+    checkpoint_choice: int = 10_000  # k + this: the trainer's evaluations that pick best.pt
+    metrics: int = 20_000  # k + this: a run's metrics.json, the baselines and the control ceiling
+    reevaluation: int = 30_000  # k + this: dqn-btom-eval on a saved checkpoint
+
+
+SEEDS = EvaluationSeeds()
 
 
 def evaluate_policy(env: gym.Env, act: Policy, episodes: int, seed: int) -> dict[str, Any]:
-    """Run ``episodes`` episodes and compute the env's metrics.
-
-    Only the first reset is seeded: the episodes after it continue one run, so an env whose state
-    persists across episodes (the ACCA's set gap and belief, as in a car that keeps its driver) is
-    evaluated the way it is used, from its initial set gap on.
-    """
+    """Run ``episodes`` episodes (:func:`~dqn_btom.dqn.trainer.rollout`: only the first reset is seeded,
+    so the ACCA's set gap and belief persist as in a car that keeps its driver) and compute the env's
+    metrics."""
     base = env.unwrapped
-    returns, steps = [], []
-    for episode in range(episodes):
-        obs, info = env.reset(seed=seed) if episode == 0 else env.reset()
-        total, done = 0.0, False
-        while not done:
-            obs, reward, terminated, truncated, info = env.step(act(obs, info))
-            total += float(reward)
-            steps.append(info)
-            done = terminated or truncated
-        returns.append(total)
+    steps: list[dict[str, Any]] = []
+    returns = rollout(env, act, episodes, seed, on_step=steps.append)
     metrics: dict[str, Any] = {
         "episodes": episodes,
         "mean_return": float(np.mean(returns)),
@@ -162,7 +165,6 @@ def set_gap_tracking(
 
 
 VALIDATION_SET_GAPS = (1.4, 2.5, 3.7, 4.8, 5.6)  # picks best.pt; none of the reported set gaps
-VALIDATION_SEED = 7_000
 # best.pt must also close in from below the floor: the ACCA's aggressive driver hands back at about
 # 0.9 s, inside the red zone, with the set gap at the 1.2 s floor (docs/learned_acc.md, "Hand-backs")
 VALIDATION_HANDBACK = (0.8, 0.0)
@@ -173,7 +175,7 @@ def tracking_score(config: ACCConfig, act: Policy) -> float:
     """What "best" means for a learned ACC while it trains: minus its mean tracking error on the
     validation set gaps, minus 10 if it collided there (higher is better)."""
     result = set_gap_tracking(
-        config, act, VALIDATION_SET_GAPS, seed=VALIDATION_SEED, handback=VALIDATION_HANDBACK
+        config, act, VALIDATION_SET_GAPS, seed=SEEDS.validation, handback=VALIDATION_HANDBACK
     )
     collided = any(row["collision"] for row in result["rows"])
     return -min(result["mean_error"], 100.0) - 10.0 * collided  # a drive cut short has no error: 100

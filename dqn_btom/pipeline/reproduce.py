@@ -34,9 +34,9 @@ from typing import Any
 from joblib import Parallel, delayed
 
 from dqn_btom.controllers import BASELINES, ClassicalACCPolicy, baseline_assistants
-from dqn_btom.pipeline import config as schema
+from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import machine, runs
-from dqn_btom.pipeline.evaluate import EVAL_SEED_OFFSET, evaluate_policy, lead_safety, set_gap_tracking
+from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy
 from dqn_btom.pipeline.grid import (
     ACC_RUN,
     ACCA_RUN,
@@ -49,6 +49,7 @@ from dqn_btom.pipeline.grid import (
     ceiling_path,
     kind_suffix,
 )
+from dqn_btom.pipeline.tasks import acc_driving
 
 
 def _csv(values: Sequence[Any]) -> str:
@@ -119,14 +120,14 @@ def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[st
     import torch
 
     torch.set_num_threads(threads)
-    cfg, plan = schema.compose_plan(overrides)
-    config = schema.resolved(cfg)
+    cfg, plan = builder.compose_plan(overrides)
+    config = builder.resolved(cfg)
     key = runs.run_key({**config, "baselines": BASELINES}, runs.inputs_of(config))
     if out.is_file() and json.loads(out.read_text()).get("key") == key:
         return json.loads(out.read_text())
     c = plan.env_config
     record: dict[str, Any] = {"key": key, "overrides": overrides}
-    episodes, seed = cfg.experiment.eval_episodes, cfg.seed + EVAL_SEED_OFFSET
+    episodes, seed = cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics
     for name, policy in baseline_assistants(c.gap_floor, c.gap_max, c.gap_step).items():
         record[name] = evaluate_policy(plan.make_env(), policy.act, episodes, seed)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -137,16 +138,12 @@ def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[st
 def evaluate_control_ceiling(grid: Grid, weather: str, out: Path) -> dict[str, Any]:
     """What the ACC's action set allows: the true-state ``ClassicalACCPolicy`` on the same ten actions
     and 1 s holds, evaluated exactly as the learned ACC is (set-gap steps, braking leads)."""
-    cfg, plan = schema.compose_plan(
+    cfg, plan = builder.compose_plan(
         ["agent=acc", f"experiment={grid.experiment}", f"weather={weather}", *grid.overrides, *grid.acc]
     )
     config = plan.env_config
     policy = ClassicalACCPolicy(config.accelerations, period=config.decision_period)
-    seed = grid.seeds[0] + EVAL_SEED_OFFSET
-    record = {
-        "tracking": set_gap_tracking(config, policy.act, seed=seed),
-        "lead_safety": lead_safety(config, policy.act, episodes=cfg.experiment.eval_episodes, seed=seed),
-    }
+    record = acc_driving(config, policy.act, cfg.experiment.eval_episodes, grid.seeds[0] + SEEDS.metrics)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(runs.finite(record), indent=2))
     return record

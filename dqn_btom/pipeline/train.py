@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,22 +21,15 @@ import numpy as np
 import yaml
 from hydra import compose, initialize_config_module
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from torch.utils.tensorboard import SummaryWriter
 
 from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
-from dqn_btom.pipeline import config as schema
+from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import runs
-from dqn_btom.pipeline.evaluate import (
-    EVAL_SEED_OFFSET,
-    Policy,
-    acc_metrics,
-    acca_metrics,
-    evaluate_policy,
-    lead_safety,
-    set_gap_tracking,
-    tracking_score,
-)
+from dqn_btom.pipeline.evaluate import SEEDS, Policy, evaluate_policy
+from dqn_btom.pipeline.schema import unknown_key_hint
+from dqn_btom.pipeline.tasks import Task
 
 _GROUPS = ("agent", "weather", "lead", "driver", "backbone", "experiment")
 
@@ -92,12 +86,23 @@ def task_overrides(argv: Sequence[str]) -> list[str]:
 def validate(argv: Sequence[str], prog: str) -> None:
     """Compose and build every run the command line asks for; exit 2 with one line on the first error."""
     task = task_overrides(argv)
-    try:
-        for combo in _sweep_combinations(task):
-            schema.compose_plan(combo)
-    except Exception as error:  # noqa: BLE001  (any composition or validation error: one line, exit 2)
-        print(f"{prog}: error: {_one_line(error)}", file=sys.stderr)
-        raise SystemExit(2) from None
+    for combo in _sweep_combinations(task):
+        try:
+            builder.compose_plan(combo)
+        except Exception as error:  # noqa: BLE001  (any composition or validation error: one line, exit 2)
+            print(f"{prog}: error: {_explained(error, combo)}", file=sys.stderr)
+            raise SystemExit(2) from None
+
+
+def _explained(error: BaseException, combo: Sequence[str]) -> str:
+    """The error in one line; for a key no schema has, the nearest valid key or where the key belongs."""
+    match = re.match(r"Could not (?:override|append to config)\W+'?([\w.]+)", str(error))
+    if match:
+        agents = [o.split("=", 1)[1] for o in combo if o.startswith("agent=")]
+        hint = unknown_key_hint(match.group(1), agents[-1] if agents else "acc")
+        if hint:
+            return hint
+    return _one_line(error)
 
 
 # ------------------------------------------------------------------------------ training
@@ -117,11 +122,11 @@ def _save_config(resolved: dict[str, Any], key: str, inputs: dict[str, str], run
 
 
 class EpisodeCharts:
-    """Per-episode TensorBoard charts of the driving tasks (the evaluation's own metrics, computed on
-    the training episode), plus a camera frame every few episodes."""
+    """Per-episode TensorBoard charts of a task (its evaluation's own metrics, computed on the training
+    episode), plus a camera frame every few episodes."""
 
-    def __init__(self, agent: str, frame_every: int) -> None:
-        self.agent, self.frame_every = agent, frame_every
+    def __init__(self, task: Task, frame_every: int) -> None:
+        self.task, self.frame_every = task, frame_every
         self.episodes, self.steps = 0, []
 
     def on_step(self, info: dict[str, Any]) -> None:
@@ -130,17 +135,9 @@ class EpisodeCharts:
     def on_episode(self, info: dict[str, Any], writer: SummaryWriter, step: int, env: Any) -> None:
         self.episodes += 1
         base = env.unwrapped
-        if self.agent == "acca":
-            m = acca_metrics(self.steps, base.config.interval)
-            writer.add_scalar("charts/success_rate", m["success_rate"], step)
-            writer.add_scalar("charts/set_gap", m["mean_set_gap"], step)
-            writer.add_scalar(
-                "charts/interventions", float(sum(i["interventions"] for i in self.steps)), step
-            )
-            writer.add_scalar("charts/belief_mean", float(info["belief_mean"]), step)
-        elif self.agent == "acc":
-            writer.add_scalar("charts/rms_gap_error", acc_metrics(self.steps, 1)["rms_gap_error"], step)
-        if self.agent != "gym" and self.episodes % self.frame_every == 1:
+        for key, value in self.task.charts(self.steps, info, base).items():
+            writer.add_scalar(key, value, step)
+        if self.task.camera and self.episodes % self.frame_every == 1:
             frame = base.world.render()  # a fresh frame from the state: no env randomness used
             writer.add_image("camera/frame", frame, step, dataformats="HWC")
         self.steps = []
@@ -148,8 +145,8 @@ class EpisodeCharts:
 
 def _train(cfg: DictConfig) -> dict[str, Any]:
     run_dir = _run_dir()
-    plan = schema.build_plan(cfg, _choices())
-    resolved = OmegaConf.to_container(cfg, resolve=True)
+    plan = builder.build_plan(cfg, _choices())
+    resolved = builder.resolved(cfg)
     inputs = runs.inputs_of(resolved)
     key = runs.run_key(resolved, inputs)
     state = runs.state_of(run_dir, key)
@@ -161,10 +158,10 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
         runs.clear(run_dir)  # a fresh run: no stale curves or checkpoints of an earlier one
     run_dir.mkdir(parents=True, exist_ok=True)
     _save_config(resolved, key, inputs, run_dir)
-    charts = EpisodeCharts(plan.agent, plan.frame_every)
+    charts = EpisodeCharts(plan.task, plan.frame_every)
     score = None
-    if plan.agent == "acc":  # best.pt: the weights that hold the validation set gaps best
-        score = lambda agent: tracking_score(plan.env_config, _greedy(agent))  # noqa: E731
+    if plan.task.best_score is not None:
+        score = lambda agent: plan.task.best_score(plan.env_config, _greedy(agent))  # noqa: E731
     trainer = Trainer(
         plan.make_env,
         plan.dqn,
@@ -177,7 +174,7 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
     summary = trainer.run(resume=resume)
     best = checkpoint.load(run_dir / "checkpoints" / "best.pt", required=("agent",))
     trainer.agent.online.load_state_dict(best["agent"]["online"])  # what the ACCA and dqn-btom-eval use
-    metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + EVAL_SEED_OFFSET)
+    metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics)
     metrics.update({"global_step": summary["global_step"], "episodes_trained": summary["episodes"]})
     (run_dir / "metrics.json").write_text(_json(metrics))
     with SummaryWriter(str(run_dir / "tensorboard")) as writer:
@@ -197,13 +194,11 @@ def _greedy(agent: DQNAgent) -> Policy:
     return lambda obs, _info: agent.act(obs, eval_mode=True)
 
 
-def _evaluate(agent: DQNAgent, plan: schema.Plan, episodes: int, seed: int) -> dict[str, Any]:
-    """The env's greedy metrics; for the ACC also how it holds stepped set gaps behind the paper's lead
-    and whether it collides behind braking leads."""
+def _evaluate(agent: DQNAgent, plan: builder.Plan, episodes: int, seed: int) -> dict[str, Any]:
+    """The env's greedy metrics, and what the task's evaluation adds (for the ACC: stepped set gaps
+    behind the paper's lead, braking leads)."""
     metrics = evaluate_policy(plan.make_env(), _greedy(agent), episodes, seed)
-    if plan.agent == "acc":
-        metrics["tracking"] = set_gap_tracking(plan.env_config, _greedy(agent), seed=seed)
-        metrics["lead_safety"] = lead_safety(plan.env_config, _greedy(agent), episodes=episodes, seed=seed)
+    metrics.update(plan.task.evaluate_more(plan.env_config, _greedy(agent), episodes, seed))
     return metrics
 
 
@@ -232,7 +227,7 @@ def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]
             raise ValueError(f"{saved} not found: dqn-btom-eval needs the checkpoint's run folder")
         recorded = yaml.safe_load(saved.read_text())["overrides"]
         mine = [o for o in given if not o.startswith(("checkpoint=", "episodes="))]
-    _, plan = schema.compose_plan([*recorded, *mine])
+    _, plan = builder.compose_plan([*recorded, *mine])
     state = checkpoint.load(path, required=("agent",))
     env = plan.make_env()
     aux_outputs = int(state["agent"].get("aux_outputs", 0))
@@ -243,7 +238,7 @@ def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]
         agent.online.load_state_dict(state["agent"]["online"])
     except RuntimeError:
         raise ValueError(f"checkpoint {path} does not fit the env of its run config with {mine}") from None
-    metrics = _evaluate(agent, plan, cfg.episodes, cfg.seed + 30_000)
+    metrics = _evaluate(agent, plan, cfg.episodes, cfg.seed + SEEDS.reevaluation)
     metrics.update({"checkpoint": str(path), "overrides": mine})
     out = path.parent.parent / ("eval-" + ("_".join(mine).replace("/", "-") or "default"))
     out.mkdir(parents=True, exist_ok=True)

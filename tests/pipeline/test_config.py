@@ -1,9 +1,6 @@
-import dataclasses
-
 import pytest
 from hydra import compose, initialize_config_module
 
-from dqn_btom.dqn import DQNConfig
 from dqn_btom.envs import ACCAConfig, ACCConfig
 from dqn_btom.pipeline import config
 
@@ -35,15 +32,6 @@ def test_groups_reach_the_dataclasses():
     assert p.dqn.learning_starts == 200  # from the experiment
 
 
-def test_the_schema_mirrors_the_learners_config_so_they_cannot_drift():
-    schema = {f.name for f in dataclasses.fields(config.DQNSchema)}
-    assert schema == {f.name for f in dataclasses.fields(DQNConfig)} - {
-        "network",
-        "learning_starts",
-        "buffer_size",
-    }
-
-
 def test_a_gym_env_id_trains_with_the_mlp():
     p = plan("agent=gym", "agent.env_id=CartPole-v1", "backbone=mlp", "experiment.total_timesteps=5000")
     assert p.env_config is None and p.train.total_timesteps == 5000
@@ -65,12 +53,13 @@ def test_the_launchers_are_configured(launcher, key, value):
 # size and experiment groups built around it.
 NESTED = [
     (
-        "+agent.env.world.camera.height=144",
+        "agent.env.world.camera.height=144",
         lambda world: (world.camera.height, world.camera.width) == (144, 64),
     ),
-    ("+agent.env.world.camera.fov_deg=20.0", lambda world: world.camera.fov_deg == 20.0),
-    ("+agent.env.world.zones.red=0.9", lambda world: (world.zones.red, world.zones.yellow) == (0.9, 2.0)),
-    ("+agent.env.world.dynamics.dt=0.1", lambda world: world.dynamics.dt == 0.1),
+    ("agent.env.world.camera.fov_deg=20.0", lambda world: world.camera.fov_deg == 20.0),
+    ("agent.env.world.zones.red=0.9", lambda world: (world.zones.red, world.zones.yellow) == (0.9, 2.0)),
+    ("agent.env.world.dynamics.dt=0.1", lambda world: world.dynamics.dt == 0.1),
+    ("agent.env.reward.green=5.0", lambda world: True),  # the reward: checked below, beside its other keys
 ]
 
 
@@ -78,13 +67,15 @@ NESTED = [
 @pytest.mark.parametrize("agent", ["acc", "acca"])
 def test_a_nested_override_merges_into_its_group_and_keeps_the_rest(agent, override, applied):
     if agent == "acca":
-        override = override.replace("agent.env.world", "agent.env.acc.world")
+        override = override.replace("agent.env.", "agent.env.acc.")
     common = ["weather=wet_sunset", "lead=stop_and_go", "camera_size=[36,64]", "experiment=quick"]
     cfg, plan = config.compose_plan([f"agent={agent}", *common, override])
     acc = plan.env_config if agent == "acc" else plan.env_config.acc
     assert applied(acc.world)
     assert acc.world.weather["name"] == "wet_sunset" and acc.world.lead["name"] == "stop_and_go"
     assert acc.max_steps == cfg.experiment.max_steps and acc.time_limit == cfg.experiment.time_limit
+    if "reward" in override:
+        assert acc.reward.green == 5.0 and acc.reward.red == type(acc.reward)().red
     if agent == "acc":
         assert acc.initial_gap_range == (0.8, 7.0) and acc.reward.gap_tracking == 60.0  # agent=acc's own keys
     else:
@@ -93,7 +84,7 @@ def test_a_nested_override_merges_into_its_group_and_keeps_the_rest(agent, overr
 
 def test_the_acca_merges_an_acc_override_and_keeps_weather_driver_and_experiment():
     cfg, plan = config.compose_plan(
-        ["agent=acca", "weather=wet_sunset", "driver=aggressive", "+agent.env.acc.set_gap_range=[1.0,7.5]"]
+        ["agent=acca", "weather=wet_sunset", "driver=aggressive", "agent.env.acc.set_gap_range=[1.0,7.5]"]
     )
     acca = plan.env_config
     assert acca.acc.set_gap_range == (1.0, 7.5)

@@ -104,13 +104,31 @@ def test_reuse_keeps_a_finished_run_and_retrains_when_the_config_changed(tmp_pat
     ("args", "message"),
     [
         (["weather=monsoon"], "Could not find 'weather/monsoon' Available options in 'weather': clear_night"),
-        (["agent.dqn.gama=0.9"], "Could not override 'agent.dqn.gama'"),
+        (
+            ["agent.dqn.gama=0.9"],
+            "unknown key agent.dqn.gama in agent=acc's config; did you mean agent.dqn.gamma?",
+        ),
         (["agent.dqn.gamma=abc"], "could not be converted to Float"),
         (["agent.dqn.gamma=1.5"], "dqn.gamma must lie in [0, 1]"),
         (["driver.tolerance=0"], "tolerance must be > 0"),
-        (["agent=acca", "+agent.env.gap_floor=0.5"], "inside the red zone"),
-        (["agent.dqn.learning_rate=nan"], "agent.dqn.learning_rate: expected a finite number, got nan"),
-        (["agent=acc", "+agent.env.reward.green=inf"], "acc.reward.green: expected a finite number, got inf"),
+        (["agent=acca", "agent.env.gap_floor=0.5"], "inside the red zone"),
+        (["agent.dqn.learning_rate=nan"], "agent.dqn.learning_rate must be a finite number, got nan"),
+        (["agent=acc", "+agent.env.set_gap=nan"], "agent.env.set_gap must be a finite number, got nan"),
+        (["agent=acc", "agent.env.set_gap=inf"], "agent.env.set_gap must be a finite number, got inf"),
+        (["agent=acca", "driver.preferred_gap=nan"], "driver.preferred_gap must be a finite number, got nan"),
+        (
+            ["agent=acc", "agent.env.reward.green=-inf"],
+            "agent.env.reward.green must be a finite number, got -inf",
+        ),
+        (
+            ["agent=acc", "agent.env.gap_floor=1.3"],
+            "agent.env.gap_floor applies to agent=acca, not to agent=acc",
+        ),
+        (
+            ["agent=acc", "agent.use_belief=true"],
+            "agent.use_belief applies to agent=acca only, not to agent=acc",
+        ),
+        (["agent=acca", "agent.env.driver.preferred_gap=3"], "agent.env.driver is set by the driver group"),
     ],
 )
 def test_bad_config_fails_in_one_line_and_writes_nothing(tmp_path, args, message):

@@ -1,6 +1,10 @@
 # The ACC assistant: suggest +0.2 s / -0.2 s / keep to suit the driver (eq. 4).
 # acc_checkpoint: a trained ACC's checkpoint; null drives with the classical ACC.
 # Why these learner settings: docs/deviations.md.
+defaults:
+  - /agent_schema/acca@_here_  # its keys typed by dqn_btom/pipeline/config.py
+  - _self_
+
 name: acca
 acc_checkpoint: null
 use_belief: true
