@@ -1,6 +1,6 @@
 # dqn-btom-train / dqn-btom-eval: one run per config. Pick one option per group, override any key.
 defaults:
-  - schema   # the structured schema (dqn_btom/pipeline/config.py) first: everything below is checked against it
+  - schema   # the structured schema (dqn_btom/pipeline/schema.py) first: everything below is checked against it
   - agent: acc
   - weather: clear_noon
   - lead: constant

@@ -201,7 +201,7 @@ class Trainer:
 
     # ------------------------------------------------------------------------------ the loop
     def run(self, resume: bool = False) -> dict[str, Any]:
-        c, d = self.config, self.dqn
+        c = self.config
         resumed = resume and self.restore()
         if resumed and self.global_step >= c.total_timesteps and (self.evaluations or not c.final_evaluation):
             return self._summary(0.0)  # nothing left to do: the run had finished
@@ -230,21 +230,15 @@ class Trainer:
             episode_length += 1
             if self.on_step is not None:
                 self.on_step(info)
-            if self.global_step > d.learning_starts and self.global_step % d.train_freq == 0:
-                for _ in range(d.gradient_steps):
-                    metrics = self.agent.update(self.buffer.sample(d.batch_size, self.relabel))
-                if self.global_step % c.log_interval < d.train_freq:
-                    for key, value in metrics.items():
-                        writer.add_scalar(key, value, self.global_step)
+            self._learn(writer)
             if not (terminated or truncated):
                 obs = next_obs
                 continue
             self.episodes += 1
             sps = (self.global_step - start_step) / max(time.perf_counter() - start_time, 1e-9)
-            writer.add_scalar("charts/episodic_return", episode_return, self.global_step)
-            writer.add_scalar("charts/episodic_length", episode_length, self.global_step)
-            writer.add_scalar("charts/epsilon", self.agent.epsilon, self.global_step)
-            writer.add_scalar("charts/SPS", sps, self.global_step)
+            charts = {"episodic_return": episode_return, "episodic_length": episode_length, "SPS": sps}
+            for key, value in {**charts, "epsilon": self.agent.epsilon}.items():
+                writer.add_scalar(f"charts/{key}", value, self.global_step)
             if self.on_episode is not None:
                 self.on_episode(info, writer, self.global_step, self.env)
             if next_eval is not None and self.global_step >= next_eval:
@@ -265,6 +259,17 @@ class Trainer:
         self.save()
         writer.close()
         return self._summary(time.perf_counter() - start_time)
+
+    def _learn(self, writer: SummaryWriter) -> None:
+        """The updates due at this env step (eq. 2), their losses logged every ``log_interval`` steps."""
+        c, d = self.config, self.dqn
+        if self.global_step <= d.learning_starts or self.global_step % d.train_freq != 0:
+            return
+        for _ in range(d.gradient_steps):
+            metrics = self.agent.update(self.buffer.sample(d.batch_size, self.relabel))
+        if self.global_step % c.log_interval < d.train_freq:
+            for key, value in metrics.items():
+                writer.add_scalar(key, value, self.global_step)
 
     def _evaluate(self, writer: SummaryWriter) -> bool:
         """Greedy evaluation on the eval env; keeps the best weights. True when the goal is reached."""

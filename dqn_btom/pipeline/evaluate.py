@@ -128,31 +128,17 @@ def set_gap_tracking(
             starts, closing = [*starts, goal - step], [0.0, 0.0]
         elif handback is not None and max(goal - step, handback[0]) < goal - 1e-9:
             starts, closing = [*starts, max(goal - step, handback[0])], [0.0, handback[1]]
-        held, errors, collided = [], [], False
-        for k, (start, dv) in enumerate(zip(starts, closing, strict=True)):
-            speed = lead_speed + dv
-            obs, info = env.reset(
-                seed=seed + 100 * index + k,
-                options={"set_gap": goal, "initial_distance": start * speed, "ego_speed": speed},
-            )
-            gaps = []
-            done = False
-            while not done:
-                obs, _, terminated, truncated, info = env.step(act(obs, info))
-                if window[0] - 1e-9 <= info["time"] <= window[1] + 1e-9:
-                    gaps.append(info["gap"])
-                collided |= bool(info["collision"])
-                done = terminated or truncated
-            gaps_arr = np.array(gaps) if gaps else np.array([math.inf])
-            held.append(float(gaps_arr.mean()))
-            errors.append(float(np.abs(gaps_arr - goal).mean()))
+        drives = [
+            _hold(env, act, goal, start, lead_speed + dv, window, seed + 100 * index + k)
+            for k, (start, dv) in enumerate(zip(starts, closing, strict=True))
+        ]
         rows.append(
             {
                 "set_gap": goal,
                 "starts": starts,
-                "held": float(np.mean(held)),
-                "error": float(np.mean(errors)),
-                "collision": collided,
+                "held": float(np.mean([d[0] for d in drives])),
+                "error": float(np.mean([d[1] for d in drives])),
+                "collision": any(d[2] for d in drives),
             }
         )
     return {
@@ -162,6 +148,25 @@ def set_gap_tracking(
         "mean_error": float(np.mean([r["error"] for r in rows])),
         "max_error": float(np.max([r["error"] for r in rows])),
     }
+
+
+def _hold(
+    env: ACCEnv, act: Policy, goal: float, start: float, speed: float, window: tuple[float, float], seed: int
+) -> tuple[float, float, bool]:
+    """One drive at set gap ``goal`` from steady following at gap ``start`` and ``speed``: the mean gap
+    and the mean |gap - goal| over ``window``, and whether it collided."""
+    obs, info = env.reset(
+        seed=seed, options={"set_gap": goal, "initial_distance": start * speed, "ego_speed": speed}
+    )
+    gaps, collided, done = [], False, False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(act(obs, info))
+        if window[0] - 1e-9 <= info["time"] <= window[1] + 1e-9:
+            gaps.append(info["gap"])
+        collided |= bool(info["collision"])
+        done = terminated or truncated
+    held = np.array(gaps) if gaps else np.array([math.inf])
+    return float(held.mean()), float(np.abs(held - goal).mean()), collided
 
 
 VALIDATION_SET_GAPS = (1.4, 2.5, 3.7, 4.8, 5.6)  # picks best.pt; none of the reported set gaps

@@ -8,9 +8,7 @@ anything is written: a bad key, type, group option or value fails in one line an
 
 from __future__ import annotations
 
-import itertools
 import json
-import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -27,8 +25,8 @@ from torch.utils.tensorboard import SummaryWriter
 from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import runs
+from dqn_btom.pipeline.cli import one_line, task_overrides, validate
 from dqn_btom.pipeline.evaluate import SEEDS, Policy, evaluate_policy
-from dqn_btom.pipeline.schema import unknown_key_hint
 from dqn_btom.pipeline.tasks import Task
 
 _GROUPS = ("agent", "weather", "lead", "driver", "backbone", "experiment")
@@ -38,71 +36,6 @@ _GROUPS = ("agent", "weather", "lead", "driver", "backbone", "experiment")
 def _json(metrics: dict[str, Any]) -> str:
     """Strict JSON: undefined values (no successful interval, say) become null, not NaN."""
     return json.dumps(runs.finite(metrics), indent=2)
-
-
-def _one_line(error: BaseException) -> str:
-    """The gist of a Hydra, OmegaConf or validation error on one line."""
-    text = str(error)
-    if error.__cause__ is not None and str(error.__cause__):
-        text = f"{text}: {error.__cause__}"
-    text = " ".join(text.split())
-    for noise in (" full_key:", " Set the environment variable", " Config search path:"):
-        text = text.split(noise)[0]
-    return text[:400]
-
-
-def _sweep_combinations(overrides: Sequence[str]) -> list[list[str]]:
-    """Every combination of a basic sweep's comma-separated values (the first 64)."""
-    choices = []
-    for item in overrides:
-        key, sep, value = item.partition("=")
-        if sep and "," in value and not value.startswith(("[", "{", "'", '"')):
-            choices.append([f"{key}={v}" for v in value.split(",")])
-        else:
-            choices.append([item])
-    return [list(combo) for combo in itertools.islice(itertools.product(*choices), 64)]
-
-
-# Hydra's own flags that take a value (``--cfg job``, ``-cn config``): the value is not an override
-_FLAG_VALUES = {"--cfg", "-c", "--package", "-p", "--config-path", "-cp", "--config-name", "-cn",
-                "--config-dir", "-cd", "--experimental-rerun"}  # fmt: skip
-_INFO_TOPICS = {"all", "config", "defaults", "defaults-tree", "plugins", "searchpath"}  # ``--info [topic]``
-
-
-def task_overrides(argv: Sequence[str]) -> list[str]:
-    """The overrides of a Hydra command line: everything but its flags and the flags' values."""
-    task, skip = [], False
-    for i, arg in enumerate(argv):
-        if skip:
-            skip = False
-        elif arg.startswith("-"):
-            topic = argv[i + 1] if i + 1 < len(argv) else None
-            skip = arg in _FLAG_VALUES or (arg in ("--info", "-i") and topic in _INFO_TOPICS)
-        else:
-            task.append(arg)
-    return task
-
-
-def validate(argv: Sequence[str], prog: str) -> None:
-    """Compose and build every run the command line asks for; exit 2 with one line on the first error."""
-    task = task_overrides(argv)
-    for combo in _sweep_combinations(task):
-        try:
-            builder.compose_plan(combo)
-        except Exception as error:  # noqa: BLE001  (any composition or validation error: one line, exit 2)
-            print(f"{prog}: error: {_explained(error, combo)}", file=sys.stderr)
-            raise SystemExit(2) from None
-
-
-def _explained(error: BaseException, combo: Sequence[str]) -> str:
-    """The error in one line; for a key no schema has, the nearest valid key or where the key belongs."""
-    match = re.match(r"Could not (?:override|append to config)\W+'?([\w.]+)", str(error))
-    if match:
-        agents = [o.split("=", 1)[1] for o in combo if o.startswith("agent=")]
-        hint = unknown_key_hint(match.group(1), agents[-1] if agents else "acc")
-        if hint:
-            return hint
-    return _one_line(error)
 
 
 # ------------------------------------------------------------------------------ training
@@ -251,7 +184,7 @@ def eval_main() -> None:
     try:
         out, metrics = evaluate_checkpoint(sys.argv[1:])
     except Exception as error:  # noqa: BLE001  (one line, exit 2)
-        print(f"dqn-btom-eval: error: {_one_line(error)}", file=sys.stderr)
+        print(f"dqn-btom-eval: error: {one_line(error)}", file=sys.stderr)
         raise SystemExit(2) from None
     print(_json({"out": str(out), **metrics}))
 

@@ -12,8 +12,8 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from dqn_btom.dqn import checkpoint
 from dqn_btom.drivers import load_driver
-from dqn_btom.pipeline.report import scalars
-from dqn_btom.pipeline.train import task_overrides
+from dqn_btom.pipeline.cli import task_overrides
+from dqn_btom.pipeline.figures import scalars
 
 QUICK = ["experiment=quick", "progress=false", "threads=1"]
 
@@ -143,6 +143,49 @@ def test_hydras_own_flags_and_their_values_are_not_taken_for_overrides(tmp_path)
     assert task_overrides(argv) == ["seed=1", "weather=fog"]  # a bare --info takes no topic
     result = run(tmp_path, "--cfg", "job", "seed=3", *QUICK)
     assert "seed: 3" in result.stdout and list(tmp_path.iterdir()) == []  # printed, nothing trained
+
+
+def test_a_user_adds_a_driver_and_a_weather_from_their_own_folder(tmp_path):
+    conf = tmp_path / "my_conf"
+    (conf / "driver").mkdir(parents=True)
+    (conf / "weather").mkdir()
+    (conf / "driver" / "cautious.yaml").write_text("preferred_gap: 3.3\ntolerance: 0.4\n")
+    dusk = "defaults:\n  - clear_noon  # the package's option, extended\n  - _self_\n"
+    dusk += "illumination: 0.5\nvisibility: 0.7\n"
+    (conf / "weather" / "dusk.yaml").write_text(dusk)
+    args = ["--config-dir", str(conf), "agent=acca", "driver=cautious", "weather=dusk", *QUICK]
+    run(tmp_path, *args, "experiment.episodes=2")
+    record = yaml.safe_load((only_run_dir(tmp_path, "acca") / "config.yaml").read_text())
+    assert record["choices"]["driver"] == "cautious" and record["choices"]["weather"] == "dusk"
+    assert (
+        record["config"]["driver"]["preferred_gap"] == 3.3
+        and record["config"]["weather"]["visibility"] == 0.7
+    )
+    missing = run(tmp_path, "agent=acca", "driver=cautious", *QUICK, check=False)  # without the folder
+    assert missing.returncode == 2 and "Could not find 'driver/cautious'" in missing.stderr
+
+
+@pytest.mark.parametrize(
+    ("flags", "printed"),
+    [
+        (["--cfg", "hydra"], "hydra:\n  run:"),
+        (["--cfg", "all"], "agent:\n  name: acca"),
+        (["experiment.episodes=7", "--cfg", "job", "--resolve"], "episodes: 7"),
+        (["--cfg", "job", "--package", "driver"], "# @package driver\npreferred_gap: 0.9"),
+        (["--info", "defaults"], "Defaults List"),
+        (["--help"], "== Configuration groups =="),
+        (["-cn", "config", "--cfg", "job"], "name: acca"),
+    ],
+)
+def test_hydras_flags_behave_as_in_any_hydra_app_and_train_nothing(tmp_path, flags, printed):
+    result = run(tmp_path, "agent=acca", "driver=aggressive", *flags)
+    assert printed in result.stdout and list(tmp_path.iterdir()) == []
+
+
+def test_two_hydra_modes_at_once_fail_in_one_line(tmp_path):
+    result = run(tmp_path, "-m", "seed=0,1", "--cfg", "job", check=False)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert "only one of --run, --multirun, --cfg" in result.stderr
 
 
 @pytest.mark.slow

@@ -1,7 +1,7 @@
 # The ACC: follow the lead from pixels (eq. 3), tracking the set gap the assistant chooses.
 # env: any ACCConfig key (reward, accelerations, ...). Why each setting: docs/deviations.md.
 defaults:
-  - /agent_schema/acc@_here_  # its keys typed by dqn_btom/pipeline/config.py
+  - /agent_schema/acc@_here_  # its keys typed by dqn_btom/pipeline/schema.py
   - _self_
 
 name: acc

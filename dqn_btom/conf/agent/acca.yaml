@@ -2,7 +2,7 @@
 # acc_checkpoint: a trained ACC's checkpoint; null drives with the classical ACC.
 # Why these learner settings: docs/deviations.md.
 defaults:
-  - /agent_schema/acca@_here_  # its keys typed by dqn_btom/pipeline/config.py
+  - /agent_schema/acca@_here_  # its keys typed by dqn_btom/pipeline/schema.py
   - _self_
 
 name: acca

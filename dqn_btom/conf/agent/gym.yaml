@@ -1,6 +1,6 @@
 # Any Gymnasium env with vector observations, e.g. agent.env_id=CartPole-v1 backbone=mlp.
 defaults:
-  - /agent_schema/gym@_here_  # its keys typed by dqn_btom/pipeline/config.py
+  - /agent_schema/gym@_here_  # its keys typed by dqn_btom/pipeline/schema.py
   - _self_
 
 name: gym

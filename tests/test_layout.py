@@ -5,6 +5,7 @@ import that closes a cycle is caught as well.
 """
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -96,3 +97,33 @@ def test_each_layer_imports_only_what_lies_upstream_of_it(layer):
         if bad:
             wrong[module] = sorted(bad)
     assert wrong == {}
+
+
+LONGEST_FUNCTION, LONGEST_FILE = 60, 360  # lines; beyond them a module does more than one job
+
+
+def test_no_function_or_module_grows_past_one_screen_of_reading():
+    long = {}
+    for name, path in MODULES.items():
+        source = path.read_text()
+        if len(source.splitlines()) > LONGEST_FILE:
+            long[name] = len(source.splitlines())
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                length = node.end_lineno - node.lineno + 1
+                if length > LONGEST_FUNCTION:
+                    long[f"{name}.{node.name}"] = length
+    assert long == {}
+
+
+# a path the package's docstrings and comments cite: docs/..., dqn_btom/..., tests/..., experiments/...
+CITED = re.compile(r"\b((?:docs|dqn_btom|tests|experiments|tools|results)/[\w/-]*\.[a-z]+)\b")
+
+
+def test_every_file_a_docstring_or_comment_cites_exists():
+    missing = set()
+    for path in [*MODULES.values(), *ROOT.rglob("*.yaml")]:
+        for cited in CITED.findall(path.read_text()):
+            if not (ROOT.parent / cited).exists() and "<" not in cited:
+                missing.add(f"{path.relative_to(ROOT.parent)}: {cited}")
+    assert missing == set()
