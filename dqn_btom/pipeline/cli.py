@@ -24,7 +24,7 @@ def one_line(error: BaseException) -> str:
     return text[:400]
 
 
-def _sweep_combinations(overrides: Sequence[str]) -> list[list[str]]:
+def sweep_combinations(overrides: Sequence[str]) -> list[list[str]]:
     """Every combination of a basic sweep's comma-separated values (the first 64)."""
     choices = []
     for item in overrides:
@@ -89,7 +89,7 @@ def validate(argv: Sequence[str], prog: str) -> None:
     if config_dirs(argv) and not any(o.startswith("hydra.searchpath=") for o in task):
         paths = ",".join(f"file://{Path(d).resolve()}" for d in config_dirs(argv))
         task = [*task, f"hydra.searchpath=[{paths}]"]
-    for combo in _sweep_combinations(task):
+    for combo in sweep_combinations(task):
         try:
             builder.compose_plan(combo)
         except Exception as error:  # noqa: BLE001  (any composition or validation error: one line, exit 2)

@@ -26,7 +26,7 @@ import shlex
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -49,6 +49,7 @@ from dqn_btom.pipeline.grid import (
     ceiling_path,
     kind_suffix,
 )
+from dqn_btom.pipeline.progress import GridProgress, is_run_end, stage_of
 from dqn_btom.pipeline.tasks import acc_driving
 
 
@@ -156,10 +157,13 @@ def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -
     root = (runs_root / grid.name).resolve()
     started = time.perf_counter()
     commands = []
-    for args in train_commands(grid, root, force):
+    sweeps = train_commands(grid, root, force)
+    progress = GridProgress([stage_of(args) for args in sweeps])
+    print(f"{progress.total} runs in {len(sweeps)} sweeps, {grid.jobs} at a time", flush=True)
+    for index, args in enumerate(sweeps):
         commands.append("dqn-btom-train " + shlex.join(args))
         print(f"\n$ {commands[-1]}", flush=True)
-        subprocess.run([sys.executable, "-m", "dqn_btom.pipeline.train", *args], check=True)
+        _run_sweep(args, lambda line, i=index: progress.run_ended(i, line))
     jobs = [
         (_baseline_overrides(grid, root, d, w, s, acc), baselines_path(root, d, w, s, acc))
         for acc in accs(grid)
@@ -186,8 +190,34 @@ def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -
     }
     summary = report.write(grid, root, results, meta)
     _update_readme(summary, results)
-    print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min)")
+    print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min); Table 1, clear weather:")
+    print("\n".join(headline(summary)), flush=True)
     return summary
+
+
+def _run_sweep(args: Sequence[str], on_run_end: Callable[[str], str]) -> None:
+    """Run one ``dqn-btom-train -m`` sweep, passing its output through; after each line a run prints
+    as it ends, the overall progress line. Raises CalledProcessError if the sweep fails."""
+    command = [sys.executable, "-m", "dqn_btom.pipeline.train", *args]
+    with subprocess.Popen(command, stdout=subprocess.PIPE, text=True, bufsize=1) as child:
+        for line in child.stdout:
+            print(line, end="", flush=True)
+            if is_run_end(line):
+                print(on_run_end(line), flush=True)
+    if child.returncode:
+        raise subprocess.CalledProcessError(child.returncode, command)
+
+
+def headline(summary: dict[str, Any]) -> list[str]:
+    """Table 1's clear-weather success rates beside the paper's, one line per driver and assistant."""
+    rows = [r for r in summary.get("table1", []) if r["weather"] == "clear_noon"]
+    paper = {r["driver"]: r["success_rate"] for r in rows if r["source"] == "paper"}
+    return [
+        f"  {r['driver']}, {r['source'].removeprefix('ours: ')}: {r['success_rate']:.0%} success"
+        f" (paper {paper[r['driver']]:.0%})"
+        for r in rows
+        if r["source"] != "paper" and r["driver"] in paper
+    ]
 
 
 def _update_readme(summary: dict[str, Any], results: Path) -> None:

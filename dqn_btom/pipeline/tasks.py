@@ -109,6 +109,7 @@ class Task:
     evaluate_more: Callable[[Any, Policy, int, int], dict[str, Any]] = _nothing
     best_score: Callable[[Any, Policy], float] | None = None  # None: best.pt by the mean return
     camera: bool = True  # a camera frame in TensorBoard now and then
+    headline: Callable[[dict[str, Any]], str] = lambda m: f"mean return {m['mean_return']:.2f}"
 
 
 def _gym_env(_: EnvConfig, agent: Mapping[str, Any]) -> gym.Env:
@@ -129,12 +130,16 @@ TASKS = {
         charts=_acc_charts,
         evaluate_more=acc_driving,
         best_score=tracking_score,  # best.pt: the weights that hold the validation set gaps best
+        headline=lambda m: (
+            f"set-gap error {m['tracking']['mean_error']:.2f} s, collisions {m['collision_rate']:.0%}"
+        ),
     ),
     "acca": Task(
         "acca",
         _acca_config,
         lambda config, _: ACCAEnv(config),
         charts=_acca_charts,
+        headline=lambda m: f"success {m['success_rate']:.0%}, set gap {m['mean_set_gap']:.2f} s",
     ),
     "gym": Task("gym", _no_env_config, _gym_env, camera=False),
 }

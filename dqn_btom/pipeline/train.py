@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import runs
 from dqn_btom.pipeline.cli import one_line, task_overrides, validate
 from dqn_btom.pipeline.evaluate import SEEDS, Policy, evaluate_policy
+from dqn_btom.pipeline.progress import FINISHED
 from dqn_btom.pipeline.tasks import Task
 
 _GROUPS = ("agent", "weather", "lead", "driver", "backbone", "experiment")
@@ -76,7 +78,12 @@ class EpisodeCharts:
         self.steps = []
 
 
+def _label(run_dir: Path) -> str:
+    return f"{run_dir.parent.name}/{run_dir.name}"
+
+
 def _train(cfg: DictConfig) -> dict[str, Any]:
+    started = time.perf_counter()
     run_dir = _run_dir()
     plan = builder.build_plan(cfg, _choices())
     resolved = builder.resolved(cfg)
@@ -84,7 +91,7 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
     key = runs.run_key(resolved, inputs)
     state = runs.state_of(run_dir, key)
     if cfg.reuse and state is runs.RunState.FINISHED:
-        print(f"{run_dir}: finished with this config, reused", flush=True)
+        print(f"run {_label(run_dir)} reused", flush=True)  # finished with this config
         return json.loads((run_dir / "metrics.json").read_text())
     resume = cfg.resume or (cfg.reuse and state is runs.RunState.PARTIAL)
     if not resume:
@@ -110,6 +117,8 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
     metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics)
     metrics.update({"global_step": summary["global_step"], "episodes_trained": summary["episodes"]})
     (run_dir / "metrics.json").write_text(_json(metrics))
+    wall = time.perf_counter() - started
+    print(f"run {_label(run_dir)}{FINISHED}{wall:.0f} s: {plan.task.headline(metrics)}", flush=True)
     with SummaryWriter(str(run_dir / "tensorboard")) as writer:
         hparams = {
             "agent": plan.agent,

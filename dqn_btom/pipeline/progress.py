@@ -1,0 +1,72 @@
+"""Progress a person can follow while a grid trains: one line per finished run (printed by the run
+itself), and after each an overall line — runs done of the total, elapsed time, an estimate of the
+time left from what the finished runs cost, weighted by each run's planned updates and env steps."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TextIO
+
+from hydra import compose, initialize_config_module
+
+from dqn_btom.pipeline.cli import sweep_combinations, task_overrides
+
+FINISHED, REUSED = " finished in ", " reused"  # what a run prints when it ends (pipeline/train.py)
+# an env step against an update, in time: rendering, the driver and (ACCA) the ACC's own forward passes
+ENV_STEP_COST = 0.3
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One sweep: how many runs, and what one of them costs in update-equivalents."""
+
+    runs: int
+    weight: float
+
+
+def stage_of(args: Sequence[str]) -> Stage:
+    """The runs of one ``dqn-btom-train -m`` command and the cost of each (from its first run's config)."""
+    combos = sweep_combinations(task_overrides(args))
+    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
+        cfg = compose("config", overrides=combos[0])
+    exp, dqn = cfg.experiment, cfg.agent.dqn
+    steps = exp.total_timesteps or exp.episodes * exp.max_steps
+    updates = max(0, steps - exp.learning_starts) // dqn.train_freq * dqn.gradient_steps
+    return Stage(len(combos), updates + ENV_STEP_COST * steps)
+
+
+def is_run_end(line: str) -> bool:
+    return line.startswith("run ") and (FINISHED in line or line.rstrip().endswith(REUSED))
+
+
+class GridProgress:
+    """Counts the runs of a grid's stages as they end and prints the overall line after each."""
+
+    def __init__(self, stages: Sequence[Stage], out: TextIO = sys.stdout) -> None:
+        self.stages, self.out = list(stages), out
+        self.total = sum(s.runs for s in self.stages)
+        self.total_weight = sum(s.runs * s.weight for s in self.stages)
+        self.done = 0
+        self.done_weight = 0.0  # of every run that ended
+        self.trained_weight = 0.0  # of the runs that trained (a reused run costs nothing)
+        self.started = time.perf_counter()
+
+    def run_ended(self, stage: int, line: str) -> str:
+        """Count one run of ``stages[stage]`` that printed ``line``; returns the overall line."""
+        weight = self.stages[stage].weight
+        self.done += 1
+        self.done_weight += weight
+        if FINISHED in line:
+            self.trained_weight += weight
+        return self.status()
+
+    def status(self) -> str:
+        elapsed = time.perf_counter() - self.started
+        text = f"[{self.done}/{self.total} runs, {elapsed / 60:.1f} min elapsed"
+        if self.trained_weight > 0:
+            left = (self.total_weight - self.done_weight) * elapsed / self.trained_weight
+            text += f", about {left / 60:.1f} min of training left"
+        return text + "]"
