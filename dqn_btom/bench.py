@@ -19,6 +19,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from dqn_btom.bench_grid import bench_grid
 from dqn_btom.pipeline import machine
 
 Result = dict[str, Any]
@@ -299,6 +300,7 @@ BENCHMARKS: dict[str, Callable[[float], Iterator[Result]]] = {
     "dqn_update": bench_dqn_update,
     "replay_memory": bench_replay_memory,
     "dqn_training": bench_dqn_training,
+    "grid": bench_grid,
 }
 
 

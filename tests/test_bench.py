@@ -18,3 +18,19 @@ def test_bench_prints_one_json_line_per_benchmark_with_its_config(capsys):
         assert set(result) == {"name", "value", "unit", "config"}
         assert result["value"] > 0 and result["unit"] == "steps/s"
         assert result["config"]["cpus"] >= 1
+
+
+def test_the_grid_cost_model_adds_up_the_grids_updates_at_the_measured_rates(capsys):
+    main(["--only", "grid", "--seconds", "0.3"])
+    lines = {
+        r["name"] + r["config"].get("network", ""): r
+        for r in map(json.loads, capsys.readouterr().out.splitlines())
+    }
+    acc = lines["grid_updates_per_sagent=acc, experiment=paper"]
+    acca = lines["grid_updates_per_sagent=acca, experiment=paper"]
+    total = lines["grid_update_time"]
+    assert acc["config"]["jobs"] == 2 and acc["config"]["threads"] == 1 and acc["value"] > 0
+    # the paper grid: 6 ACCs of 4,300 updates, 36 ACCAs of 1,300
+    assert (total["config"]["acc_updates"], total["config"]["acca_updates"]) == (6 * 4300, 36 * 1300)
+    expected = (6 * 4300 / acc["value"] + 36 * 1300 / acca["value"]) / 60
+    assert abs(total["value"] - expected) < 1e-9 and total["unit"] == "min"

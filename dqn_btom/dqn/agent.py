@@ -17,6 +17,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 
 from dqn_btom.dqn.networks import NetworkConfig, QNetwork
+from dqn_btom.dqn.precision import PRECISIONS, resolve
 from dqn_btom.dqn.replay import Batch, Observation
 
 
@@ -30,7 +31,8 @@ class DQNConfig:
     ``augment_shift`` > 0 pads images by that many pixels and crops them back at a random offset
     (DrQ's random shift, for any aspect ratio). ``precision="bfloat16"`` runs the networks under CPU
     autocast (weights, loss and optimiser stay float32): about 1.5x faster updates on CPUs with
-    AVX512-BF16, at bfloat16's three significant digits.
+    AVX512-BF16, at bfloat16's three significant digits; ``"auto"`` picks bfloat16 where the CPU runs
+    it natively and float32 elsewhere (``dqn_btom/dqn/precision.py``).
 
     ``aux_weight`` > 0 adds the mean squared error of the network's auxiliary head against the env's
     ``info["aux_targets"]`` to the TD loss. ``relabel_fraction`` > 0 replays that share of each batch
@@ -90,8 +92,8 @@ class DQNConfig:
         for key in ("relabel_fraction", "relabel_future"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise ValueError(f"dqn.{key} must lie in [0, 1], got {getattr(self, key)}")
-        if self.precision not in ("float32", "bfloat16"):
-            raise ValueError(f"dqn.precision must be float32 or bfloat16, got {self.precision!r}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"dqn.precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
 
 
 def linear_schedule(start: float, end: float, duration: int, t: int) -> float:
@@ -128,7 +130,7 @@ class DQNAgent:
         self.augment_generator = torch.Generator().manual_seed(seed)
         self.steps = 0  # exploratory act() calls, i.e. env steps taken while learning
         self.updates = 0
-        self._bfloat16 = config.precision == "bfloat16"
+        self._bfloat16 = resolve(config.precision) == "bfloat16"  # auto: what this CPU runs natively
 
     def _autocast(self) -> torch.autocast:
         return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self._bfloat16)

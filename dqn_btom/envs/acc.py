@@ -154,10 +154,7 @@ class ACCEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         if "set_gap" in options:
-            low, high = self.config.gap_bounds
-            if not low <= float(options["set_gap"]) <= high:
-                raise ValueError(f"set_gap must lie in [{low}, {high}], got {options['set_gap']!r}")
-            self.set_gap = float(options["set_gap"])
+            self.change_set_gap(options["set_gap"])
         elif self.config.set_gap is not None:
             self.set_gap = self.config.set_gap
         else:
@@ -200,6 +197,14 @@ class ACCEnv(gym.Env):
             or world.time - self._start_time >= self.config.time_limit - 1e-9
         )
         return self.observation(), float(sum(terms.values())), terminated, truncated, self._info(terms)
+
+    def change_set_gap(self, set_gap: float) -> None:
+        """Set the gap the ACC holds from its next decision on (the driver or an assistant turning the
+        knob); it must lie in the range the ACC knows (``config.gap_bounds``)."""
+        low, high = self.config.gap_bounds
+        if not low <= float(set_gap) <= high:
+            raise ValueError(f"set_gap must lie in [{low}, {high}], got {set_gap!r}")
+        self.set_gap = float(set_gap)
 
     def reward_for_goal(self, achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The reward of steps that ended in ``achieved`` rows (gap, speed, collision) under set gaps

@@ -183,7 +183,7 @@ class ACCAEnv(gym.Env):
                 f"or 2 (keep), got {action!r}"
             )
         self.set_gap = shielded_set_gap(self.set_gap, int(action), self.config)
-        self.acc_env.set_gap = self.set_gap
+        self.acc_env.change_set_gap(self.set_gap)
         self.belief.predict()
         outcome = self._drive_interval()
         self._steps += 1

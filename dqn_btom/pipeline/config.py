@@ -19,6 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from dqn_btom import presets
 from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig
+from dqn_btom.dqn.precision import for_training
 from dqn_btom.drivers import load_driver
 from dqn_btom.envs import ACCAConfig, ACCConfig
 from dqn_btom.pipeline.evaluate import SEEDS
@@ -70,6 +71,7 @@ def _learner(cfg: DictConfig) -> tuple[DQNConfig, TrainConfig]:
     network = presets.build(NetworkConfig, {**_plain(cfg.backbone), "head": _plain(agent.head)}, "backbone")
     dqn_keys = {"learning_starts": exp.learning_starts, "buffer_size": exp.buffer_size, **_plain(agent.dqn)}
     dqn = replace(presets.build(DQNConfig, dqn_keys, "agent.dqn"), network=network)
+    for_training(dqn.precision)  # explicit bfloat16 where it is only emulated: one line
     total = exp.total_timesteps or exp.episodes * exp.max_steps
     train = TrainConfig(
         total_timesteps=total,

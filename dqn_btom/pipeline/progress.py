@@ -21,10 +21,16 @@ ENV_STEP_COST = 0.3
 
 @dataclass(frozen=True)
 class Stage:
-    """One sweep: how many runs, and what one of them costs in update-equivalents."""
+    """One sweep: how many runs, and the updates and env steps of each."""
 
     runs: int
-    weight: float
+    updates: int
+    env_steps: int
+
+    @property
+    def weight(self) -> float:
+        """What one run costs, in update-equivalents."""
+        return self.updates + ENV_STEP_COST * self.env_steps
 
 
 def stage_of(args: Sequence[str]) -> Stage:
@@ -35,7 +41,7 @@ def stage_of(args: Sequence[str]) -> Stage:
     exp, dqn = cfg.experiment, cfg.agent.dqn
     steps = exp.total_timesteps or exp.episodes * exp.max_steps
     updates = max(0, steps - exp.learning_starts) // dqn.train_freq * dqn.gradient_steps
-    return Stage(len(combos), updates + ENV_STEP_COST * steps)
+    return Stage(len(combos), updates, steps)
 
 
 def is_run_end(line: str) -> bool:

@@ -79,7 +79,11 @@ class EpisodeCharts:
 
 
 def _label(run_dir: Path) -> str:
-    return f"{run_dir.parent.name}/{run_dir.name}"
+    """The run folder as a person finds it: relative to where the command ran, if it lies there."""
+    try:
+        return str(run_dir.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(run_dir)
 
 
 def _train(cfg: DictConfig) -> dict[str, Any]:

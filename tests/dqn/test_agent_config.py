@@ -29,7 +29,7 @@ from dqn_btom.dqn.agent import DQNConfig
         ("aux_weight", -1.0, "dqn.aux_weight must be a finite number >= 0, got -1.0"),
         ("relabel_fraction", 1.5, "dqn.relabel_fraction must lie in [0, 1], got 1.5"),
         ("relabel_future", -0.5, "dqn.relabel_future must lie in [0, 1], got -0.5"),
-        ("precision", "float16", "dqn.precision must be float32 or bfloat16, got 'float16'"),
+        ("precision", "float16", "dqn.precision must be one of float32, bfloat16, auto, got 'float16'"),
     ],
 )
 def test_bad_config_fails_clearly(key, value, error):

@@ -91,3 +91,10 @@ def test_the_acca_merges_an_acc_override_and_keeps_weather_driver_and_experiment
     assert acca.acc.world.weather["name"] == "wet_sunset" and acca.acc.max_steps == cfg.experiment.max_steps
     assert acca.driver.name == "aggressive" and acca.max_steps == cfg.experiment.max_steps
     assert acca.reward.scale == 0.1  # agent=acca's own reward key survives too
+
+
+def test_training_in_bfloat16_where_it_is_only_emulated_is_refused_and_auto_falls_back(monkeypatch):
+    monkeypatch.setattr("dqn_btom.dqn.precision.native_bfloat16", lambda cpuinfo=None: False)
+    with pytest.raises(ValueError, match="needs a CPU with native bfloat16"):
+        plan("agent=acc", "agent.dqn.precision=bfloat16")
+    assert plan("agent=acc", "agent.dqn.precision=auto").dqn.precision == "auto"  # float32 at run time

@@ -33,8 +33,13 @@ def only_run_dir(tmp_path: Path, agent: str) -> Path:
 
 
 def test_an_acc_run_writes_config_tensorboard_checkpoints_and_metrics(tmp_path):
-    run(tmp_path, "agent=acc", *QUICK)
+    result = run(tmp_path, "agent=acc", *QUICK)
     run_dir = only_run_dir(tmp_path, "acc")
+    # its line as it ends: the folder, the wall time and the headline metric
+    assert (
+        f"run runs/acc/quick/{run_dir.name} finished in " in result.stdout
+        and "set-gap error" in result.stdout
+    )
     assert {"config.yaml", "tensorboard", "checkpoints", "metrics.json"} <= {
         p.name for p in run_dir.iterdir()
     }

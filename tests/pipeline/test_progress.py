@@ -1,0 +1,50 @@
+from pathlib import Path
+
+import pytest
+
+from dqn_btom.pipeline.grid import Grid
+from dqn_btom.pipeline.progress import ENV_STEP_COST, GridProgress, Stage, is_run_end, stage_of
+from dqn_btom.pipeline.reproduce import headline, train_commands
+
+EXPERIMENTS = Path(__file__).resolve().parents[2] / "experiments"
+
+
+def test_each_sweep_of_the_paper_grid_counts_its_runs_and_their_updates():
+    grid = Grid.load(EXPERIMENTS / "paper.yaml")
+    stages = [stage_of(args) for args in train_commands(grid, Path("/tmp/runs"), force=False)]
+    assert [s.runs for s in stages] == [6, 12, 12, 12]  # ACCs; ACCAs per weather; on the classical ACC
+    # the ACC: 9,000 env steps, learning from step 400, an update every second step
+    assert (stages[0].updates, stages[0].env_steps) == ((9000 - 400) // 2, 9000)
+    assert (stages[1].updates, stages[1].env_steps) == (1500 - 200, 1500)  # the ACCA: every step
+    assert stages[0].weight == pytest.approx(4300 + ENV_STEP_COST * 9000)
+
+
+def test_the_overall_line_counts_runs_and_estimates_the_time_left_from_what_they_cost(monkeypatch):
+    clock = iter([0.0, 60.0, 120.0, 120.0])
+    monkeypatch.setattr("dqn_btom.pipeline.progress.time.perf_counter", lambda: next(clock))
+    progress = GridProgress([Stage(2, 3, 0), Stage(2, 1, 0)])
+    assert progress.total == 4 and progress.total_weight == 8.0
+    # one expensive run finished after a minute: 5 of 8 weight units left at 20 s each
+    assert progress.run_ended(0, "run acc/clear_noon-seed0 finished in 60 s: ...") == (
+        "[1/4 runs, 1.0 min elapsed, about 1.7 min of training left]"
+    )
+    # a reused run costs no time: the estimate still comes from the runs that trained
+    line = progress.run_ended(0, "run acc/clear_noon-seed1 reused")
+    assert line == "[2/4 runs, 2.0 min elapsed, about 1.3 min of training left]"
+
+
+def test_only_the_lines_a_run_prints_as_it_ends_count():
+    assert is_run_end("run acca/x-seed0 finished in 12 s: success 80%, set gap 4.40 s\n")
+    assert is_run_end("run acc/clear_noon-seed0 reused\n")
+    assert not is_run_end("$ dqn-btom-train -m agent=acc\n") and not is_run_end("running finished in\n")
+
+
+def test_the_end_shows_table_1s_clear_weather_success_beside_the_papers():
+    summary = {
+        "table1": [
+            {"weather": "clear_noon", "driver": "aggressive", "source": "paper", "success_rate": 0.6191},
+            {"weather": "clear_noon", "driver": "aggressive", "source": "ours: DQN", "success_rate": 0.7},
+            {"weather": "wet_sunset", "driver": "aggressive", "source": "ours: DQN", "success_rate": 0.1},
+        ]
+    }
+    assert headline(summary) == ["  aggressive, DQN: 70% success (paper 62%)"]
