@@ -15,7 +15,7 @@ JOBS = 2
 PAPER_GRID = Path(__file__).resolve().parent.parent / "experiments" / "paper.yaml"
 
 
-def _updates_per_second(agent_name: str, seconds: float, queue: Any) -> None:
+def _updates_per_second(agent_name: str, precision: str, seconds: float, queue: Any) -> None:
     """One job: the grid's network for ``agent_name`` on one thread, updated on replayed env steps."""
     import torch
 
@@ -23,7 +23,9 @@ def _updates_per_second(agent_name: str, seconds: float, queue: Any) -> None:
     from dqn_btom.pipeline import config as builder
 
     torch.set_num_threads(1)
-    _, plan = builder.compose_plan([f"agent={agent_name}", "experiment=paper"])
+    _, plan = builder.compose_plan(
+        [f"agent={agent_name}", "experiment=paper", f"agent.dqn.precision={precision}"]
+    )
     env, dqn = plan.make_env(), plan.dqn
     extras = goals.replay_extras(env, dqn.aux_weight, dqn.relabel_fraction, 0)
     agent = DQNAgent(
@@ -50,35 +52,40 @@ def _updates_per_second(agent_name: str, seconds: float, queue: Any) -> None:
 
 
 def bench_grid(seconds: float) -> Iterator[dict[str, Any]]:
-    """Aggregate updates/s of ``JOBS`` one-thread jobs per network, and the grid's minutes of updates."""
+    """Aggregate updates/s of ``JOBS`` one-thread jobs per network and precision (bfloat16 where the CPU
+    runs it natively), and the grid's minutes of updates at those rates."""
+    from dqn_btom.dqn.precision import native_bfloat16
     from dqn_btom.pipeline.grid import Grid
     from dqn_btom.pipeline.progress import stage_of
     from dqn_btom.pipeline.reproduce import train_commands
 
-    context = multiprocessing.get_context("spawn")  # a fresh interpreter per job, as joblib's workers
-    rates = {}
-    for agent_name in ("acc", "acca"):
-        queue = context.Queue()
-        jobs = [
-            context.Process(target=_updates_per_second, args=(agent_name, seconds, queue))
-            for _ in range(JOBS)
-        ]
-        for job in jobs:
-            job.start()
-        rates[agent_name] = sum(queue.get() for _ in jobs)
-        for job in jobs:
-            job.join()
-        config = {"network": f"agent={agent_name}, experiment=paper", "jobs": JOBS, "threads": 1}
-        yield {
-            "name": "grid_updates_per_s",
-            "value": rates[agent_name],
-            "unit": "updates/s",
-            "config": config,
-        }
     grid = Grid.load(PAPER_GRID)
     stages = [stage_of(args) for args in train_commands(grid, Path("runs/reproduce") / grid.name, False)]
-    acc_updates = stages[0].runs * stages[0].updates
-    acca_updates = sum(s.runs * s.updates for s in stages[1:])
-    minutes = (acc_updates / rates["acc"] + acca_updates / rates["acca"]) / 60.0
-    config = {"grid": "experiments/paper.yaml", "acc_updates": acc_updates, "acca_updates": acca_updates}
-    yield {"name": "grid_update_time", "value": minutes, "unit": "min", "config": config}
+    updates = {"acc": stages[0].runs * stages[0].updates, "acca": sum(s.runs * s.updates for s in stages[1:])}
+    context = multiprocessing.get_context("spawn")  # a fresh interpreter per job, as joblib's workers
+    for precision in ("float32", "bfloat16") if native_bfloat16() else ("float32",):
+        rates = {}
+        for agent_name in ("acc", "acca"):
+            queue = context.Queue()
+            args = (agent_name, precision, seconds, queue)
+            jobs = [context.Process(target=_updates_per_second, args=args) for _ in range(JOBS)]
+            for job in jobs:
+                job.start()
+            rates[agent_name] = sum(queue.get() for _ in jobs)
+            for job in jobs:
+                job.join()
+            network = f"agent={agent_name}, experiment=paper"
+            config = {"network": network, "precision": precision, "jobs": JOBS, "threads": 1}
+            yield {
+                "name": "grid_updates_per_s",
+                "value": rates[agent_name],
+                "unit": "updates/s",
+                "config": config,
+            }
+        minutes = sum(updates[a] / rates[a] for a in rates) / 60.0
+        config = {
+            "grid": "experiments/paper.yaml",
+            "precision": precision,
+            **{f"{a}_updates": n for a, n in updates.items()},
+        }
+        yield {"name": "grid_update_time", "value": minutes, "unit": "min", "config": config}

@@ -22,13 +22,13 @@ def test_bench_prints_one_json_line_per_benchmark_with_its_config(capsys):
 
 def test_the_grid_cost_model_adds_up_the_grids_updates_at_the_measured_rates(capsys):
     main(["--only", "grid", "--seconds", "0.3"])
-    lines = {
-        r["name"] + r["config"].get("network", ""): r
-        for r in map(json.loads, capsys.readouterr().out.splitlines())
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    float32 = {
+        r["name"] + r["config"].get("network", ""): r for r in lines if r["config"]["precision"] == "float32"
     }
-    acc = lines["grid_updates_per_sagent=acc, experiment=paper"]
-    acca = lines["grid_updates_per_sagent=acca, experiment=paper"]
-    total = lines["grid_update_time"]
+    acc = float32["grid_updates_per_sagent=acc, experiment=paper"]
+    acca = float32["grid_updates_per_sagent=acca, experiment=paper"]
+    total = float32["grid_update_time"]
     assert acc["config"]["jobs"] == 2 and acc["config"]["threads"] == 1 and acc["value"] > 0
     # the paper grid: 6 ACCs of 4,300 updates, 36 ACCAs of 1,300
     assert (total["config"]["acc_updates"], total["config"]["acca_updates"]) == (6 * 4300, 36 * 1300)
