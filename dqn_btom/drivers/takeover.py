@@ -31,6 +31,9 @@ class Tick:
     revealed_gap: float | None = None  # the gap at which the driver handed back now
 
 
+_QUIET = Tick()  # most physics steps: nothing happened (one shared instance on the hot path)
+
+
 class Takeover:
     """One driver's state across a drive: waiting for the next check, reacting, or in control."""
 
@@ -75,4 +78,4 @@ class Takeover:
             elif now - self.taken_at > config.max_intervention:
                 self.in_control = False  # gives up without a clear preference: no evidence
                 self.next_check = now + config.check_interval
-        return Tick(intervention, revealed)
+        return _QUIET if intervention is None and revealed is None else Tick(intervention, revealed)

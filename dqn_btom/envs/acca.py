@@ -213,7 +213,8 @@ class ACCAEnv(gym.Env):
         driver_zones: set[Zone] = set()  # the zones the ego passed through with the driver in control
         min_gap_acc, speed_sum, interventions = math.inf, 0.0, 0
         for _ in range(self._physics_per_interval):
-            tick = takeover.tick(world.time, world.time_gap, self.np_random)
+            gap = world.time_gap
+            tick = takeover.tick(world.time, gap, self.np_random)
             if tick.intervention is not None:
                 intervened, direction = True, tick.intervention
                 interventions += 1
@@ -226,7 +227,7 @@ class ACCAEnv(gym.Env):
                 )
             else:
                 accel = self.acc.acceleration(self.acc_env)
-                min_gap_acc = min(min_gap_acc, world.time_gap)
+                min_gap_acc = min(min_gap_acc, gap)
             world.step(accel)
             speed_sum += world.ego_speed
             if world.collided:

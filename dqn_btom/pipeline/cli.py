@@ -85,10 +85,9 @@ def validate(argv: Sequence[str], prog: str) -> None:
             file=sys.stderr,
         )
         raise SystemExit(2)
-    task = task_overrides(argv)
-    if config_dirs(argv) and not any(o.startswith("hydra.searchpath=") for o in task):
-        paths = ",".join(f"file://{Path(d).resolve()}" for d in config_dirs(argv))
-        task = [*task, f"hydra.searchpath=[{paths}]"]
+    task, dirs = task_overrides(argv), config_dirs(argv)
+    if dirs and not any(o.startswith("hydra.searchpath=") for o in task):
+        task = [*task, f"hydra.searchpath=[{','.join(f'file://{Path(d).resolve()}' for d in dirs)}]"]
     for combo in sweep_combinations(task):
         try:
             builder.compose_plan(combo)

@@ -44,16 +44,17 @@ class Plan:
         return self.task.name
 
 
-def _named(group: str, node: Any, choices: dict[str, str]) -> dict[str, Any]:
-    mapping = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else dict(node or {})
-    return {"name": choices.get(group, group), **settable(mapping)}
-
-
 def _plain(node: Any) -> Any:
     return OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
 
 
-def _check_task_keys(cfg: DictConfig) -> None:
+def _named(group: str, node: Any, choices: dict[str, str]) -> dict[str, Any]:
+    """A group's option as a mapping with its name (the option chosen), only the keys that were set."""
+    return {"name": choices.get(group, group), **settable(_plain(node))}
+
+
+def _check_values(cfg: DictConfig) -> None:
+    """What the schema's types cannot say: the agent's name, keys of another task, counts, finiteness."""
     agent, exp = cfg.agent, cfg.experiment
     if agent.name not in AGENTS:
         raise ValueError(f"agent.name must be one of {', '.join(AGENTS)}, got {agent.name!r}")
@@ -107,7 +108,7 @@ def _env_inputs(cfg: DictConfig, choices: dict[str, str]) -> EnvInputs:
 
 def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
     """Turn a composed config into validated dataclasses; raises ValueError/TypeError in one line."""
-    _check_task_keys(cfg)
+    _check_values(cfg)
     dqn, train = _learner(cfg)
     task = TASKS[cfg.agent.name]
     inputs = _env_inputs(cfg, choices)
@@ -123,10 +124,15 @@ def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
     )
 
 
+def compose_config(overrides: Sequence[str]) -> DictConfig:
+    """The package's config composed with ``overrides`` outside a Hydra app (Hydra's node included)."""
+    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
+        return compose("config", overrides=list(overrides), return_hydra_config=True)
+
+
 def compose_plan(overrides: Sequence[str]) -> tuple[DictConfig, Plan]:
     """Compose the package's config with ``overrides`` outside a Hydra app, and build its plan."""
-    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
-        cfg = compose("config", overrides=list(overrides), return_hydra_config=True)
+    cfg = compose_config(overrides)
     return cfg, build_plan(cfg, dict(cfg.hydra.runtime.choices))
 
 

@@ -10,9 +10,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TextIO
 
-from hydra import compose, initialize_config_module
-
 from dqn_btom.pipeline.cli import sweep_combinations, task_overrides
+from dqn_btom.pipeline.config import compose_config
 
 FINISHED, REUSED = " finished in ", " reused"  # what a run prints when it ends (pipeline/train.py)
 # an env step against an update, in time: rendering, the driver and (ACCA) the ACC's own forward passes
@@ -36,11 +35,11 @@ class Stage:
 def stage_of(args: Sequence[str]) -> Stage:
     """The runs of one ``dqn-btom-train -m`` command and the cost of each (from its first run's config)."""
     combos = sweep_combinations(task_overrides(args))
-    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
-        cfg = compose("config", overrides=combos[0])
+    cfg = compose_config(combos[0])
     exp, dqn = cfg.experiment, cfg.agent.dqn
     steps = exp.total_timesteps or exp.episodes * exp.max_steps
-    updates = max(0, steps - exp.learning_starts) // dqn.train_freq * dqn.gradient_steps
+    # the trainer updates at the steps past learning_starts that train_freq divides
+    updates = max(0, steps // dqn.train_freq - exp.learning_starts // dqn.train_freq) * dqn.gradient_steps
     return Stage(len(combos), updates, steps)
 
 

@@ -27,23 +27,6 @@ from dqn_btom.world import LeadProfile, Weather
 AGENTS = ("acc", "acca", "gym")
 
 
-def _schema_of(cls: type, name: str, exclude: tuple[str, ...] = ()) -> type:
-    """A mutable twin of one of the package's frozen config dataclasses, for Hydra to type-check against:
-    the same fields, types and defaults, so the schema can never drift from the code."""
-    hints = typing.get_type_hints(cls)
-    specs = []
-    for f in dataclasses.fields(cls):
-        if f.name in exclude:
-            continue
-        default = {"default": f.default} if f.default is not dataclasses.MISSING else {}
-        if f.default_factory is not dataclasses.MISSING:
-            default = {"default_factory": f.default_factory}
-        specs.append((f.name, hints[f.name], field(**default) if default else field()))
-    schema = dataclasses.make_dataclass(name, specs)
-    schema.__module__ = __name__  # picklable by name, so joblib's workers find it
-    return schema
-
-
 def _hydra_type(hint: Any) -> Any:
     """The nearest type OmegaConf can check: unions of several types and tuples of tuples (a lead's
     schedule) become Any, and the builder checks them."""
@@ -57,23 +40,28 @@ def _hydra_type(hint: Any) -> Any:
     return hint
 
 
-def _override_schema_of(cls: type, name: str, exclude: frozenset[str] = frozenset()) -> type:
-    """A twin of env config ``cls`` for overrides: every key typed as in the code, every value MISSING
-    until an override sets it, nested configs as nested twins. So Hydra checks each key's name and type
-    (no ``+`` needed), and the builder merges exactly the keys a user named into what the groups built.
-    ``exclude``: dotted keys that other groups set (the weather, the lead, the driver)."""
+def _twin(cls: type, name: str, exclude: frozenset[str] = frozenset(), unset: bool = False) -> type:
+    """A mutable twin of one of the package's frozen config dataclasses, for Hydra to type-check against:
+    the same fields and types (as near as OmegaConf can check them), so the schema cannot drift from the
+    code. Defaults are the code's; with ``unset`` every value is MISSING until an override sets it and
+    nested configs are nested twins, so the builder merges exactly the keys a user named into what the
+    groups built (no ``+`` needed). ``exclude``: dotted keys set elsewhere (the option's name, the groups)."""
     hints = typing.get_type_hints(cls)
     specs = []
     for f in dataclasses.fields(cls):
         if f.name in exclude:
             continue
         hint = hints[f.name]
-        if dataclasses.is_dataclass(hint):
+        if unset and dataclasses.is_dataclass(hint):
             inner = frozenset(k.split(".", 1)[1] for k in exclude if k.startswith(f"{f.name}."))
-            nested = _override_schema_of(hint, f"{name}_{f.name}", inner)
+            nested = _twin(hint, f"{name}_{f.name}", inner, unset)
             specs.append((f.name, nested, field(default_factory=nested)))
-        else:
+        elif unset:
             specs.append((f.name, _hydra_type(hint), field(default=MISSING)))
+        elif f.default_factory is not dataclasses.MISSING:
+            specs.append((f.name, hint, field(default_factory=f.default_factory)))
+        else:
+            specs.append((f.name, hint, field(default=f.default)))
     schema = dataclasses.make_dataclass(name, specs)
     schema.__module__ = __name__  # picklable by name, so joblib's workers find it
     globals()[name] = schema
@@ -95,23 +83,21 @@ def settable(node: Any) -> dict[str, Any]:
 
 
 # the network comes from the backbone group; learning_starts and buffer_size from the experiment
-DQNSchema = _schema_of(DQNConfig, "DQNSchema", exclude=("network", "learning_starts", "buffer_size"))
-BackboneSchema = _schema_of(NetworkConfig, "BackboneSchema", exclude=("head",))  # the head: the agent's
-HeadSchema = _schema_of(HeadConfig, "HeadSchema")
-WeatherSchema = _schema_of(Weather, "WeatherSchema", exclude=("name",))  # the name is the option chosen
-DriverSchema = _schema_of(DriverConfig, "DriverSchema", exclude=("name",))
-LeadSchema = _override_schema_of(LeadProfile, "LeadSchema", frozenset({"name"}))  # the option chosen
+DQNSchema = _twin(DQNConfig, "DQNSchema", frozenset({"network", "learning_starts", "buffer_size"}))
+BackboneSchema = _twin(NetworkConfig, "BackboneSchema", frozenset({"head"}))  # the head: the agent's
+HeadSchema = _twin(HeadConfig, "HeadSchema")
+NAME = frozenset({"name"})  # a preset's name is the option chosen
+WeatherSchema = _twin(Weather, "WeatherSchema", NAME)
+DriverSchema = _twin(DriverConfig, "DriverSchema", NAME)
+LeadSchema = _twin(LeadProfile, "LeadSchema", NAME, unset=True)  # only a preset's own keys reach a run key
 # the keys left untyped, and why (the schema test holds the list to this)
 UNTYPED = {"lead.schedule": "(time, speed) pairs: OmegaConf types no tuple of tuples; the builder checks it"}
 # agent.env: the weather, lead and driver groups set theirs; the ACCA's ACC checkpoint and belief input
 # are agent keys (agent.acc_checkpoint, agent.use_belief)
 _FROM_GROUPS = frozenset({"world.weather", "world.lead"})
-ACCEnvSchema = _override_schema_of(ACCConfig, "ACCEnvSchema", _FROM_GROUPS)
-ACCAEnvSchema = _override_schema_of(
-    ACCAConfig,
-    "ACCAEnvSchema",
-    frozenset({"driver", "acc_checkpoint", "use_belief"} | {f"acc.{k}" for k in _FROM_GROUPS}),
-)
+ACCEnvSchema = _twin(ACCConfig, "ACCEnvSchema", _FROM_GROUPS, unset=True)
+_ACCA_ELSEWHERE = frozenset({"driver", "acc_checkpoint", "use_belief"} | {f"acc.{k}" for k in _FROM_GROUPS})
+ACCAEnvSchema = _twin(ACCAConfig, "ACCAEnvSchema", _ACCA_ELSEWHERE, unset=True)
 GymEnvSchema = dataclasses.make_dataclass("GymEnvSchema", [])  # a Gym env takes no agent.env keys
 
 
@@ -147,8 +133,12 @@ class GymAgentSchema(AgentSchema):
 
 AGENT_SCHEMAS = {"acc": ACCAgentSchema, "acca": ACCAAgentSchema, "gym": GymAgentSchema}
 # the agent keys that apply to one task only, and their defaults (kept, so run keys keep their shape)
-TASK_KEYS = {"frame_stack": ("acc", 1), "env_id": ("gym", None), "acc_checkpoint": ("acca", None)}
-TASK_KEYS["use_belief"] = ("acca", False)
+TASK_KEYS = {
+    "frame_stack": ("acc", 1),
+    "env_id": ("gym", None),
+    "acc_checkpoint": ("acca", None),
+    "use_belief": ("acca", False),
+}
 
 
 @dataclass
@@ -190,24 +180,28 @@ for _name, _schema in AGENT_SCHEMAS.items():  # each agent option's defaults lis
     ConfigStore.instance().store(group="agent_schema", name=_name, node=_schema)
 
 
-def _fields_at(path: list[str], agent: str) -> tuple[dict[str, Any], str] | None:
-    """The fields of the schema node at ``path`` (under the given agent), and the node's dotted name."""
+def _fields_at(path: list[str], agent: str) -> dict[str, Any] | None:
+    """The fields of the schema node at ``path`` under the given agent; None where ``path`` is a value."""
     node: Any = RootSchema
     for depth, part in enumerate(path):
-        hints = typing.get_type_hints(node)
         if part == "agent" and depth == 0:
             node = AGENT_SCHEMAS.get(agent, AgentSchema)
             continue
-        hint = hints.get(part)
+        hint = typing.get_type_hints(node).get(part)
         options = [a for a in typing.get_args(hint) if a is not type(None)] or [hint]
         if not dataclasses.is_dataclass(options[0]):
             return None
         node = options[0]
-    return {f.name: f for f in dataclasses.fields(node)}, ".".join(path)
+    return {f.name: f for f in dataclasses.fields(node)}
 
 
-# keys under agent.env that a group sets instead
-_GROUP_OF = {"weather": "weather", "lead": "lead", "driver": "driver"}
+def _has(parts: list[str], agent: str) -> bool:
+    """Whether the schema of ``agent`` has the whole dotted key."""
+    fields = _fields_at(parts[:-1], agent)
+    return fields is not None and parts[-1] in fields
+
+
+GROUPS = ("weather", "lead", "driver")  # under agent.env these are set by their groups instead
 
 
 def unknown_key_hint(key: str, agent: str) -> str | None:
@@ -215,36 +209,23 @@ def unknown_key_hint(key: str, agent: str) -> str | None:
     the task or the group it belongs to. None where every part of ``key`` exists."""
     parts = key.lstrip("+~").split(".")
     for i in range(len(parts)):
-        found = _fields_at(parts[:i], agent)
-        if found is None:
+        fields = _fields_at(parts[:i], agent)
+        if fields is None:
             return f"{'.'.join(parts[:i])} is a value, not a group of keys: {key} does not exist"
-        fields, parent = found
         if parts[i] in fields:
             continue
         here = ".".join(parts[: i + 1])
-        if parts[:2] == ["agent", "env"] and parts[i] in _GROUP_OF:
-            group = _GROUP_OF[parts[i]]
+        if parts[:2] == ["agent", "env"] and parts[i] in GROUPS:
+            group = parts[i]
             return f"{here} is set by the {group} group: {group}=NAME or {group}.KEY=VALUE"
-        others = [a for a in AGENTS if a != agent and _fields_at(parts[:i], a) and _has(parts, a)]
+        others = [a for a in AGENTS if a != agent and _has(parts[: i + 1], a)]
         if parts[0] == "agent" and others:
-            inside = ["agent", "env", "acc", *parts[2:]]
+            inside = ["agent", "env", "acc", *parts[2 : i + 1]]
             if agent == "acca" and parts[1] == "env" and _has(inside, "acca"):  # the ACCA's own ACC
                 return f"{here} applies to agent={others[0]}; the ACCA's ACC takes {'.'.join(inside)}"
             return f"{here} applies to agent={others[0]}, not to agent={agent}"
         near = difflib.get_close_matches(parts[i], list(fields), n=1)
         valid = f"did you mean {'.'.join([*parts[:i], near[0]])}?" if near else "valid: " + ", ".join(fields)
-        return (
-            f"unknown key {here} in agent={agent}'s config; {valid}"
-            if parts[0] == "agent"
-            else (f"unknown key {here}; {valid}")
-        )
+        where = f" in agent={agent}'s config" if parts[0] == "agent" else ""
+        return f"unknown key {here}{where}; {valid}"
     return None
-
-
-def _has(parts: list[str], agent: str) -> bool:
-    """Whether the schema of ``agent`` has the whole dotted key."""
-    for i in range(len(parts)):
-        found = _fields_at(parts[:i], agent)
-        if found is None or parts[i] not in found[0]:
-            return False
-    return True

@@ -18,7 +18,6 @@ from typing import Any
 import hydra
 import numpy as np
 import yaml
-from hydra import compose, initialize_config_module
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from torch.utils.tensorboard import SummaryWriter
@@ -163,16 +162,15 @@ def main() -> None:
 def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]:
     """Evaluate ``checkpoint=PATH`` on its run's config plus ``overrides``; returns (folder, metrics)."""
     given = task_overrides(overrides)
-    with initialize_config_module("dqn_btom.conf", version_base="1.3"):
-        cfg = compose("config", overrides=given)
-        if cfg.checkpoint is None:
-            raise ValueError("checkpoint=PATH is required")
-        path = Path(cfg.checkpoint)
-        saved = path.parent.parent / "config.yaml"
-        if not saved.is_file():
-            raise ValueError(f"{saved} not found: dqn-btom-eval needs the checkpoint's run folder")
-        recorded = yaml.safe_load(saved.read_text())["overrides"]
-        mine = [o for o in given if not o.startswith(("checkpoint=", "episodes="))]
+    cfg = builder.compose_config(given)
+    if cfg.checkpoint is None:
+        raise ValueError("checkpoint=PATH is required")
+    path = Path(cfg.checkpoint)
+    saved = path.parent.parent / "config.yaml"
+    if not saved.is_file():
+        raise ValueError(f"{saved} not found: dqn-btom-eval needs the checkpoint's run folder")
+    recorded = yaml.safe_load(saved.read_text())["overrides"]
+    mine = [o for o in given if not o.startswith(("checkpoint=", "episodes="))]
     _, plan = builder.compose_plan([*recorded, *mine])
     state = checkpoint.load(path, required=("agent",))
     env = plan.make_env()

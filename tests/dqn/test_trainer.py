@@ -7,7 +7,7 @@ import pytest
 import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, Trainer, train
+from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, Trainer, checkpoint, train
 from dqn_btom.pipeline.figures import scalars
 
 from . import chain
@@ -178,3 +178,39 @@ def test_resuming_a_finished_run_changes_nothing(tmp_path):
     first = train(chain.ChainEnv, CHAIN_DQN, config, tmp_path)
     again = train(chain.ChainEnv, CHAIN_DQN, config, tmp_path, resume=True)
     assert again["evaluations"] == first["evaluations"] and again["updates"] == first["updates"]
+
+
+class TenStepEnv(gym.Env):
+    """Every episode is exactly 10 steps long, so evaluations land on known steps."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(2, np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        return np.full(2, self.t / 10, np.float32), float(action), False, self.t >= 10, {}
+
+
+TINY_DQN = dataclasses.replace(CHAIN_DQN, learning_starts=20, batch_size=8)
+
+
+def test_the_weights_an_evaluation_scored_at_the_last_step_are_not_scored_again(tmp_path):
+    config = TrainConfig(total_timesteps=100, eval_interval=50, threads=1, eval_episodes=1)
+    summary = train(TenStepEnv, TINY_DQN, config, tmp_path)
+    assert [e["step"] for e in summary["evaluations"]] == [50, 100]  # the old loop added a second 100
+
+
+def test_without_a_final_evaluation_best_pt_holds_the_final_weights_unscored(tmp_path):
+    config = TrainConfig(total_timesteps=100, threads=1, final_evaluation=False)
+    summary = train(TenStepEnv, TINY_DQN, config, tmp_path)
+    assert summary["evaluations"] == [] and summary["eval_mean_return"] is None
+    best = checkpoint.load(tmp_path / "checkpoints" / "best.pt")
+    last = checkpoint.load(tmp_path / "checkpoints" / "last.pt")
+    assert best["global_step"] == 100
+    for key, weights in best["agent"]["online"].items():
+        assert torch.equal(weights, last["agent"]["online"][key])
