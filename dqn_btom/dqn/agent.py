@@ -152,6 +152,12 @@ class DQNAgent:
             q = self.online(self._tensors(obs, batched=False))
         return int(q.argmax(dim=1).item())
 
+    def perceive(self, obs: Observation) -> tuple[np.ndarray, np.ndarray | None]:
+        """Q(obs, .) and the auxiliary head's prediction (None without one) for one observation."""
+        with torch.inference_mode(), self._autocast():
+            q, aux = self.online.forward_with_aux(self._tensors(obs, batched=False))
+        return q[0].float().numpy(), None if aux is None else aux[0].float().numpy()
+
     def q_values(self, obs: Observation) -> np.ndarray:
         """Q(obs, .) for a batch of observations, as numpy."""
         with torch.inference_mode(), self._autocast():

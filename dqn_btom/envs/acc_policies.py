@@ -9,6 +9,7 @@ from typing import Any
 from dqn_btom import presets
 from dqn_btom.controllers import ConstantTimeGapController
 from dqn_btom.envs.acc import ACCConfig, ACCEnv
+from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig
 
 
 class ClassicalACC:
@@ -50,11 +51,51 @@ def check_fits(
         )
 
 
+class ShieldedACC:
+    """A trained ACC's greedy actions through :class:`PerceivedDistanceShield`, which reads the distance
+    the DQN's own auxiliary head perceives in the frame (``ACCEnv.AUX_TARGETS``), never the true one.
+    Called as ``policy(obs, info)`` it starts afresh whenever the env's clock did not advance (a reset)."""
+
+    _DISTANCE = ACCEnv.AUX_TARGETS.index("distance_50m")
+
+    def __init__(self, agent: Any, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
+        if getattr(agent, "aux_outputs", 0) != len(ACCEnv.AUX_TARGETS):
+            raise ValueError(
+                "the ACC's shield reads the distance its auxiliary head perceives: this ACC has no "
+                f"affordance head of {len(ACCEnv.AUX_TARGETS)} outputs (dqn.aux_weight > 0); "
+                "acc_shield.enabled=false drives it unshielded"
+            )
+        self.agent = agent
+        period, config_ = config.decision_period, shield or ShieldConfig()
+        self.shield = PerceivedDistanceShield(config.accelerations, period, config_)
+        self._clock = float("inf")
+
+    def reset(self) -> None:
+        self.shield.reset()
+
+    def act(self, obs: Mapping[str, Any]) -> int:
+        q_values, aux = self.agent.perceive(obs)
+        distance = float(aux[self._DISTANCE]) * 50.0  # the target is distance / 50 m
+        return self.shield.choose(q_values, distance, float(obs["speed"][0]))
+
+    def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
+        clock = float(info.get("time", 0.0))
+        if clock <= self._clock:
+            self.reset()
+        self._clock = clock
+        return self.act(obs)
+
+
 class LearnedACC:
-    """A trained ACC: greedy actions of a DQN checkpoint, one per ACC decision period, on its pixels."""
+    """A trained ACC: greedy actions of a DQN checkpoint, one per ACC decision period, on its pixels,
+    through its safety shield unless ``shield.enabled`` is false."""
 
     def __init__(
-        self, checkpoint_path: str, acc_env: ACCEnv, gap_range: tuple[float, float] | None = None
+        self,
+        checkpoint_path: str,
+        acc_env: ACCEnv,
+        gap_range: tuple[float, float] | None = None,
+        shield: ShieldConfig | None = None,
     ) -> None:
         from dqn_btom.dqn import DQNAgent, DQNConfig, NetworkConfig, checkpoint
 
@@ -77,16 +118,22 @@ class LearnedACC:
             raise ValueError(
                 f"acc_checkpoint {checkpoint_path} does not fit this ACC env ({first})"
             ) from None
+        shield = shield or ShieldConfig()
+        self.shielded = ShieldedACC(self.agent, acc_env.config, shield) if shield.enabled else None
         self._period = round(acc_env.config.decision_period / acc_env.config.world.dynamics.dt)
         self._accelerations = acc_env.config.accelerations
         self._steps, self._accel = 0, 0.0
 
     def reset(self) -> None:
         self._steps = 0
+        if self.shielded is not None:
+            self.shielded.reset()
 
     def acceleration(self, acc_env: ACCEnv) -> float:
         if self._steps % self._period == 0:
             acc_env.capture_frame()
-            self._accel = self._accelerations[self.agent.act(acc_env.observation(), eval_mode=True)]
+            obs = acc_env.observation()
+            action = self.agent.act(obs, eval_mode=True) if self.shielded is None else self.shielded.act(obs)
+            self._accel = self._accelerations[action]
         self._steps += 1
         return self._accel

@@ -32,6 +32,7 @@ from dqn_btom.drivers.belief import BeliefConfig, BeliefFilter, InversePlanner
 from dqn_btom.drivers.takeover import Takeover
 from dqn_btom.envs.acc import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import ClassicalACC, LearnedACC
+from dqn_btom.envs.acc_shield import ShieldConfig
 from dqn_btom.envs.rewards import ACCAReward
 from dqn_btom.world import Zone
 
@@ -45,6 +46,7 @@ class ACCAConfig:
 
     acc: ACCConfig = field(default_factory=ACCConfig)
     acc_checkpoint: str | None = None  # a trained ACC (dqn_btom checkpoint); None: the classical ACC
+    acc_shield: ShieldConfig = field(default_factory=ShieldConfig)  # the learned ACC's safety override
     driver: str | DriverConfig = "conservative"
     belief: BeliefConfig = field(default_factory=BeliefConfig)
     reward: ACCAReward = field(default_factory=ACCAReward)
@@ -94,6 +96,8 @@ class ACCAConfig:
             data["belief"] = presets.build(BeliefConfig, data["belief"], "acca.belief")
         if isinstance(data.get("reward"), Mapping):
             data["reward"] = presets.build(ACCAReward, data["reward"], "acca.reward")
+        if isinstance(data.get("acc_shield"), Mapping):
+            data["acc_shield"] = presets.build(ShieldConfig, data["acc_shield"], "acca.acc_shield")
         return presets.build(cls, data, "acca")
 
 
@@ -129,7 +133,9 @@ class ACCAEnv(gym.Env):
         self.observer = InversePlanner(self.driver, self.belief)
         self.takeover = Takeover(self.driver, self.observer)
         self.acc = (
-            LearnedACC(config.acc_checkpoint, self.acc_env, (config.gap_floor, config.gap_max))
+            LearnedACC(
+                config.acc_checkpoint, self.acc_env, (config.gap_floor, config.gap_max), config.acc_shield
+            )
             if config.acc_checkpoint
             else ClassicalACC()
         )

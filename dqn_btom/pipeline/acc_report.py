@@ -58,17 +58,23 @@ def tracking_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) ->
 
 
 def safety_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) -> list[dict[str, Any]]:
-    """Per weather and lead profile: collisions per episode of the learned ACC (each seed) and the
-    classical controller's."""
+    """Per weather and lead profile: collisions per episode of the learned ACC as it drives inside the
+    ACCA — through its safety shield where the run measured one — and of the DQN alone (each seed), and
+    the classical controller's."""
     rows = []
     for weather in grid.weathers:
         for lead, ceiling in ceilings[weather]["lead_safety"].items():
-            rates = [data["acc"][weather][s]["lead_safety"][lead]["collision_rate"] for s in grid.seeds]
+            runs = [data["acc"][weather][s] for s in grid.seeds]
+            alone = [run["lead_safety"][lead]["collision_rate"] for run in runs]
+            deployed = [
+                run.get("lead_safety_shielded", run["lead_safety"])[lead]["collision_rate"] for run in runs
+            ]
             rows.append(
                 {
                     "weather": weather,
                     "lead": lead,
-                    "collision_rate_per_seed": rates,
+                    "collision_rate_per_seed": deployed,
+                    "dqn_alone_collision_rate_per_seed": alone,
                     "classical_collision_rate": ceiling["collision_rate"],
                 }
             )
@@ -85,6 +91,9 @@ def acc_targets(tracking: list[dict[str, Any]], safety: list[dict[str, Any]]) ->
         "acc_tracking_met": all(_met(r) for r in tracking),
         "acc_lead_collision_rate_per_seed": {
             f"{r['weather']}/{r['lead']}": r["collision_rate_per_seed"] for r in safety
+        },
+        "acc_lead_collision_rate_per_seed_dqn_alone": {
+            f"{r['weather']}/{r['lead']}": r["dqn_alone_collision_rate_per_seed"] for r in safety
         },
         "acc_no_collision_behind_any_lead": all(c == 0 for r in safety for c in r["collision_rate_per_seed"]),
     }
@@ -140,10 +149,15 @@ def markdown(tracking: list[dict[str, Any]], safety: list[dict[str, Any]]) -> li
         )
     lines += [
         "",
-        "| weather | lead | learned ACC: collisions / episode, per seed | classical |",
-        "|---|---|---|---|",
+        "| weather | lead | learned ACC + shield: collisions / episode, per seed | DQN alone | classical |",
+        "|---|---|---|---|---|",
     ]
     for r in safety:
-        per_seed = " / ".join(f"{c:.0%}" for c in r["collision_rate_per_seed"])
-        lines.append(f"| {r['weather']} | {r['lead']} | {per_seed} | {r['classical_collision_rate']:.0%} |")
+        deployed, alone = (
+            " / ".join(f"{c:.0%}" for c in r[k])
+            for k in ("collision_rate_per_seed", "dqn_alone_collision_rate_per_seed")
+        )
+        lines.append(
+            f"| {r['weather']} | {r['lead']} | {deployed} | {alone} | {r['classical_collision_rate']:.0%} |"
+        )
     return lines

@@ -31,10 +31,15 @@ from dqn_btom.world import CameraConfig, World, WorldConfig
 
 
 def render_dataset(
-    weather: str, frames: int, seed: int, gap_range: tuple[float, float] = (1.0, 7.0), speed: float = 8.0
+    weather: str,
+    frames: int,
+    seed: int,
+    gap_range: tuple[float, float] = (1.0, 7.0),
+    speed: float = 8.0,
+    camera: CameraConfig | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``frames`` dashcam images of the ego at ``speed`` behind the paper's lead, at uniform time gaps."""
-    world = World(WorldConfig(weather=weather, camera=CameraConfig()))
+    world = World(WorldConfig(weather=weather, camera=camera or CameraConfig()))
     rng = np.random.default_rng(seed)
     gaps = rng.uniform(*gap_range, frames)
     images = np.empty((frames, world.camera.config.height, world.camera.config.width, 3), np.uint8)
@@ -52,11 +57,12 @@ def perception_probe(
     learning_rate: float = 1e-3,
     network: NetworkConfig | None = None,
     seed: int = 0,
+    camera: CameraConfig | None = None,
 ) -> dict[str, Any]:
     """Train the backbone + one output on log gap; median absolute gap error (s) on unseen frames."""
     torch.manual_seed(seed)
-    images, gaps = render_dataset(weather, frames, seed)
-    test_images, test_gaps = render_dataset(weather, max(frames // 6, 200), seed + 1)
+    images, gaps = render_dataset(weather, frames, seed, camera=camera)
+    test_images, test_gaps = render_dataset(weather, max(frames // 6, 200), seed + 1, camera=camera)
     space = gym.spaces.Dict({"image": gym.spaces.Box(0, 255, images.shape[1:], np.uint8)})
     net = QNetwork(space, 1, network or NetworkConfig())
     optimizer = torch.optim.Adam(net.parameters(), lr=learning_rate)
@@ -76,6 +82,7 @@ def perception_probe(
     near, far = test_gaps < 4.5, test_gaps >= 4.5
     return {
         "weather": weather,
+        "camera": f"{images.shape[1]}x{images.shape[2]}, {(camera or CameraConfig()).fov_deg:g} deg",
         "frames": frames,
         "epochs": epochs,
         "median_error_s": float(np.median(errors)),
@@ -101,15 +108,21 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--frames", type=int, default=6000)
     parser.add_argument("--epochs", type=int, default=25)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--camera", type=int, nargs=2, default=[72, 128], metavar=("HEIGHT", "WIDTH"))
+    parser.add_argument("--fov", type=float, default=CameraConfig.fov_deg, help="horizontal, degrees")
     parser.add_argument("--skip-probe", action="store_true", help="only the control ceiling (instant)")
     args = parser.parse_args(argv)
     if args.frames < 64 or args.epochs < 1 or args.threads < 1:
         parser.error("--frames must be >= 64, --epochs and --threads >= 1")
+    try:
+        camera = CameraConfig(height=args.camera[0], width=args.camera[1], fov_deg=args.fov)
+    except ValueError as error:
+        parser.error(str(error))
     torch.set_num_threads(args.threads)
     for weather in args.weathers:
         print(json.dumps({"name": "control_ceiling", **control_ceiling(weather)}), flush=True)
         if not args.skip_probe:
-            result = perception_probe(weather, args.frames, args.epochs)
+            result = perception_probe(weather, args.frames, args.epochs, camera=camera)
             print(json.dumps({"name": "perception_probe", **result}), flush=True)
 
 

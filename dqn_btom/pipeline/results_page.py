@@ -13,8 +13,9 @@ TARGETS = (
      "≤ 0.45 s (5.1, 6 s), no collision, both weathers", "acc_tracking_error"),
     ("acc_no_collision", "learned ACC: no collision in its evaluation episodes",
      "acc_collision_rate_per_seed"),
-    ("acc_no_collision_behind_any_lead", "learned ACC: no collision behind the paper's lead, "
-     "follow_leading_vehicle and hard_braking", "acc_lead_collision_rate_per_seed"),
+    ("acc_no_collision_behind_any_lead", "learned ACC (with its safety shield, as in the ACCA): no "
+     "collision behind the paper's lead, follow_leading_vehicle and hard_braking",
+     "acc_lead_collision_rate_per_seed"),
     ("oracle_on_learned_at_least_90pct", "oracle on the learned ACC ≥ 90% of the oracle on the classical "
      "ACC, every cell", "oracle_on_learned_of_classical"),
     ("dqn_belief_at_least_95pct_of_oracle", "DQN with the belief ≥ 95% of the oracle on the learned ACC, "

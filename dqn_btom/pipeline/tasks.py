@@ -9,7 +9,9 @@ from typing import Any
 
 import gymnasium as gym
 
+from dqn_btom.dqn import DQNAgent
 from dqn_btom.envs import ACCAConfig, ACCAEnv, ACCConfig, ACCEnv
+from dqn_btom.envs.acc_policies import ShieldedACC
 from dqn_btom.pipeline.evaluate import (
     Policy,
     acc_metrics,
@@ -85,13 +87,26 @@ def _acca_charts(steps: list[dict[str, Any]], info: dict[str, Any], env: Any) ->
     }
 
 
-def acc_driving(config: ACCConfig, act: Policy, episodes: int, seed: int) -> dict[str, Any]:
+def acc_driving(
+    config: ACCConfig, act: Policy, episodes: int, seed: int, shielded: Policy | None = None
+) -> dict[str, Any]:
     """Beyond the greedy episodes: how an ACC holds stepped set gaps behind the paper's lead, and whether
-    it collides behind braking leads (the learned ACC and the control ceiling alike)."""
-    return {
+    it collides behind braking leads (the learned ACC and the control ceiling alike); for a learned ACC,
+    both again through its safety shield (``shielded``), as it drives inside the ACCA."""
+    out = {
         "tracking": set_gap_tracking(config, act, seed=seed),
         "lead_safety": lead_safety(config, act, episodes=episodes, seed=seed),
     }
+    if shielded is not None:
+        out["tracking_shielded"] = set_gap_tracking(config, shielded, seed=seed)
+        out["lead_safety_shielded"] = lead_safety(config, shielded, episodes=episodes, seed=seed)
+    return out
+
+
+def _learned_acc_driving(config: ACCConfig, agent: DQNAgent, episodes: int, seed: int) -> dict[str, Any]:
+    greedy = lambda obs, _info: agent.act(obs, eval_mode=True)  # noqa: E731
+    shielded = ShieldedACC(agent, config) if agent.aux_outputs == len(ACCEnv.AUX_TARGETS) else None
+    return acc_driving(config, greedy, episodes, seed, shielded)
 
 
 def _nothing(*_: Any) -> dict[str, Any]:
@@ -106,7 +121,7 @@ class Task:
     env_config: Callable[[EnvInputs], EnvConfig]
     make_env: Callable[[EnvConfig, Mapping[str, Any]], gym.Env]  # (env config, agent keys)
     charts: Callable[[list[dict[str, Any]], dict[str, Any], Any], dict[str, float]] = _nothing
-    evaluate_more: Callable[[Any, Policy, int, int], dict[str, Any]] = _nothing
+    evaluate_more: Callable[[Any, DQNAgent, int, int], dict[str, Any]] = _nothing  # (config, agent, ...)
     best_score: Callable[[Any, Policy], float] | None = None  # None: best.pt by the mean return
     camera: bool = True  # a camera frame in TensorBoard now and then
     headline: Callable[[dict[str, Any]], str] = lambda m: f"mean return {m['mean_return']:.2f}"
@@ -128,7 +143,7 @@ TASKS = {
         _acc_config,
         lambda config, _: ACCEnv(config),
         charts=_acc_charts,
-        evaluate_more=acc_driving,
+        evaluate_more=_learned_acc_driving,
         best_score=tracking_score,  # best.pt: the weights that hold the validation set gaps best
         headline=lambda m: (
             f"set-gap error {m['tracking']['mean_error']:.2f} s, collisions {m['collision_rate']:.0%}"

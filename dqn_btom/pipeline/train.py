@@ -143,7 +143,7 @@ def _evaluate(agent: DQNAgent, plan: builder.Plan, episodes: int, seed: int) -> 
     """The env's greedy metrics, and what the task's evaluation adds (for the ACC: stepped set gaps
     behind the paper's lead, braking leads)."""
     metrics = evaluate_policy(plan.make_env(), _greedy(agent), episodes, seed)
-    metrics.update(plan.task.evaluate_more(plan.env_config, _greedy(agent), episodes, seed))
+    metrics.update(plan.task.evaluate_more(plan.env_config, agent, episodes, seed))
     return metrics
 
 

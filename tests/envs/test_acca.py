@@ -122,14 +122,15 @@ def test_the_acca_can_drive_a_trained_acc_checkpoint(tmp_path):
         TrainConfig(total_timesteps=40, eval_episodes=1, threads=1),
         tmp_path,
     )
-    env = ACCAEnv(
-        {
-            "acc_checkpoint": str(tmp_path / "checkpoints" / "last.pt"),
-            "interval": 4.0,
-            "max_steps": 2,
-            "driver": PASSIVE,
-        }
-    )
+    drive = {
+        "acc_checkpoint": str(tmp_path / "checkpoints" / "last.pt"),
+        "interval": 4.0,
+        "max_steps": 2,
+        "driver": PASSIVE,
+    }
+    with pytest.raises(ValueError, match="no affordance head.*acc_shield.enabled=false"):
+        ACCAEnv(drive)  # the shield reads the perceived distance, which this ACC does not regress
+    env = ACCAEnv({**drive, "acc_shield": {"enabled": False}})
     env.reset(seed=0)
     chosen = []
     original = env.acc.agent.act

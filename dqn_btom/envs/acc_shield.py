@@ -1,0 +1,131 @@
+"""A safety override for a learned ACC, on what the ACC itself perceives (no true state).
+
+The learned ACC decides once per decision period from one frame, and one frame shows no relative speed;
+trained behind the paper's constant lead it has never seen a lead brake (docs/learned_acc.md). Production
+ACCs carry a separate collision-avoidance layer for this; ours, :class:`PerceivedDistanceShield`, reads
+the distance the ACC's own auxiliary head perceives in each frame (dqn_btom/dqn/networks.py), the ego's
+speed and nothing else, and estimates the lead's speed and braking from how that perceived distance
+changed between decisions. It keeps the learned action whenever that action leaves room to stop behind
+the lead, and otherwise takes the action the Q-network ranks highest among those that do (the shield of
+shielded reinforcement learning, Alshiekh et al. 2018), or the hardest brake.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ShieldConfig:
+    """``standstill``: the perceived distance (m) the shield keeps to a stopped lead. The ACC's 40°
+    dashcam at the bumper loses the lead's lower edge closer than about 6 m and its sides closer than
+    2.5 m; the ACC, trained behind the paper's lead, perceives a lead at 3-5 m about 1 m too far and one
+    closer than 2.5 m as no distance at all, so the shield stops the ego while it still sees the lead.
+    ``brake``: the deceleration (m/s^2) the ego is assumed able to brake at after the next hold.
+    A perceived distance that opened faster than a lead can pull away is capped there: at close range
+    the regressed distance of a lead filling the frame is no measurement, and always too long. Slower
+    than ``crawl`` within ``standstill + resume`` metres the distance is dead-reckoned, and an ego that
+    stopped there stays stopped (a production stop-and-go ACC, too, waits for the driver to resume)."""
+
+    enabled: bool = True
+    standstill: float = 5.0
+    margin: float = 2.0  # m kept to a lead that drives on, where perception is what the ACC trained on
+    brake: float = 3.5
+    lead_accel: float = 1.0  # m/s^2: how fast the shield lets its estimate of the lead's speed rise
+    slack: float = 0.5  # m: perception noise allowed above the distance the last estimate predicts
+    resume: float = 4.0  # m beyond ``standstill`` the lead must be seen before a stopped ego drives on
+    crawl: float = 3.0  # m/s: below this, within ``standstill + resume``, the distance is dead-reckoned
+
+    def __post_init__(self) -> None:
+        for key in ("standstill", "margin", "brake", "lead_accel", "slack", "resume", "crawl"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"acc shield {key} must be a finite number > 0, got {value}")
+
+
+def _travel(speed: float, accel: float, duration: float) -> tuple[float, float]:
+    """Distance and end speed over ``duration`` at constant ``accel``, stopping at zero speed."""
+    if accel < 0 and speed + accel * duration < 0:
+        stop = speed / -accel
+        return speed * stop / 2, 0.0
+    return speed * duration + accel * duration**2 / 2, speed + accel * duration
+
+
+def _stopping(speed: float, decel: float) -> float:
+    return speed * speed / (2 * decel) if decel > 0 else math.inf
+
+
+class PerceivedDistanceShield:
+    """Keeps, one decision ahead, room to stop behind the lead as the ACC perceives it."""
+
+    def __init__(self, accelerations: Sequence[float], period: float, config: ShieldConfig) -> None:
+        self.accelerations = tuple(float(a) for a in accelerations)
+        self.period, self.config = float(period), config
+        self.interventions = 0
+        self.reset()
+
+    def reset(self) -> None:
+        self._previous: tuple[float, float] | None = None  # (trusted distance, ego speed)
+        self._lead_speed: float | None = None
+        self._stopped = False
+
+    def safe(self, action: int, distance: float, speed: float, lead_speed: float, lead_decel: float) -> bool:
+        """Whether, after holding ``action`` one period behind a lead braking at ``lead_decel`` (to a
+        stop), the ego is still ``margin`` behind it and can still stop ``standstill`` metres behind where
+        the lead stops, or fall back to its speed ``margin`` behind it where it drives on."""
+        ego_travel, ego_speed = _travel(speed, self.accelerations[action], self.period)
+        lead_travel, lead_end = _travel(lead_speed, -lead_decel, self.period)
+        c = self.config
+        gap = distance + lead_travel - ego_travel
+        if lead_decel > 0:  # the lead goes on braking to a stop: compare both stopping points
+            room, keep = gap + _stopping(lead_end, lead_decel) - _stopping(ego_speed, c.brake), c.standstill
+        else:  # a lead that holds its speed: only the closing speed must be braked away
+            room = gap - _stopping(max(ego_speed - lead_end, 0.0), c.brake)
+            keep = c.standstill if lead_end < c.crawl else c.margin
+        return gap >= c.margin and room >= keep
+
+    def choose(self, q_values: np.ndarray, distance: float, speed: float) -> int:
+        """The greedy action if it is safe, else the best-ranked safe one, else the hardest brake."""
+        distance, lead_speed, lead_decel = self._estimate(distance, speed)
+        hardest = int(np.argmin(self.accelerations))
+        c = self.config
+        if speed < 0.5 and distance < c.standstill + c.resume:
+            self._stopped = True
+        if self._stopped:
+            if distance < c.standstill + c.resume:
+                self.interventions += 1
+                return hardest
+            self._stopped = False
+        ranked = [int(a) for a in np.argsort(-np.asarray(q_values, dtype=np.float64), kind="stable")]
+        for action in ranked:
+            if self.safe(action, distance, speed, lead_speed, lead_decel):
+                if action != ranked[0]:
+                    self.interventions += 1
+                return action
+        self.interventions += 1
+        return hardest
+
+    def _estimate(self, perceived: float, speed: float) -> tuple[float, float, float]:
+        """The distance trusted, the lead's speed now and its braking. The lead's mean speed over the last
+        period is the mean ego speed plus the rate at which the trusted distance opened; its braking, how
+        that mean fell. Quick to believe the lead brakes, slow to believe it pulls away: the estimate may
+        rise by ``lead_accel`` times the period at most, and the distance only as far as that allows; below
+        ``crawl`` within ``standstill + resume`` of the lead neither may rise at all (dead reckoning)."""
+        if self._previous is None:  # the first frame: assume steady following
+            self._previous, self._lead_speed = (perceived, speed), speed
+            return perceived, speed, 0.0
+        c, period = self.config, self.period
+        (last_distance, last_speed), before = self._previous, self._lead_speed
+        mean_ego = (speed + last_speed) / 2
+        # slow and close: where the ACC never learnt to read the distance (it followed at about 8 m/s)
+        near = last_distance < c.standstill + c.resume and mean_ego < c.crawl
+        ceiling = before + (0.0 if near else c.lead_accel * period)
+        distance = min(perceived, last_distance + (ceiling - mean_ego) * period + (0.0 if near else c.slack))
+        lead_speed = min(max(mean_ego + (distance - last_distance) / period, 0.0), ceiling)
+        lead_decel = max((before - lead_speed) / period, 0.0) if lead_speed > 0 else 0.0
+        self._previous, self._lead_speed = (distance, speed), lead_speed
+        return distance, max(lead_speed - lead_decel * period / 2, 0.0), lead_decel  # the mean -> now
