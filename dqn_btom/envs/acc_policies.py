@@ -73,17 +73,18 @@ class ShieldedACC:
     def reset(self) -> None:
         self.shield.reset()
 
-    def act(self, obs: Mapping[str, Any]) -> int:
+    def act(self, obs: Mapping[str, Any], time: float | None = None) -> int:
+        """The shielded action; ``time`` (the world's clock) tells the shield of a gap in its control."""
         q_values, aux = self.agent.perceive(obs)
         distance = float(aux[self._DISTANCE]) * 50.0  # the target is distance / 50 m
-        return self.shield.choose(q_values, distance, float(obs["speed"][0]))
+        return self.shield.choose(q_values, distance, float(obs["speed"][0]), time)
 
     def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
         clock = float(info.get("time", 0.0))
         if clock <= self._clock:
             self.reset()
         self._clock = clock
-        return self.act(obs)
+        return self.act(obs, clock)
 
 
 class LearnedACC:
@@ -133,7 +134,10 @@ class LearnedACC:
         if self._steps % self._period == 0:
             acc_env.capture_frame()
             obs = acc_env.observation()
-            action = self.agent.act(obs, eval_mode=True) if self.shielded is None else self.shielded.act(obs)
+            if self.shielded is None:
+                action = self.agent.act(obs, eval_mode=True)
+            else:
+                action = self.shielded.act(obs, acc_env.world.time)
             self._accel = self._accelerations[action]
         self._steps += 1
         return self._accel

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -27,21 +27,25 @@ class ShieldConfig:
     closer than 2.5 m as no distance at all, so the shield stops the ego while it still sees the lead.
     ``brake``: the deceleration (m/s^2) the ego is assumed able to brake at after the next hold.
     A perceived distance that opened faster than a lead can pull away is capped there: at close range
-    the regressed distance of a lead filling the frame is no measurement, and always too long. Slower
-    than ``crawl`` within ``standstill + resume`` metres the distance is dead-reckoned, and an ego that
-    stopped there stays stopped (a production stop-and-go ACC, too, waits for the driver to resume)."""
+    the regressed distance of a lead filling the frame is no measurement, and always too long. Closer
+    than ``blind``, or behind a lead slower than ``crawl``, the distance is dead-reckoned, and an ego that
+    stopped within ``standstill + resume`` stays stopped (a production stop-and-go ACC, too, waits for
+    the driver to resume)."""
 
     enabled: bool = True
     standstill: float = 5.0
     margin: float = 2.0  # m kept to a lead that drives on, where perception is what the ACC trained on
+    lead_brake: float = 1.5  # m/s^2 a lead driving on may start braking at before the next decision
     brake: float = 3.5
     lead_accel: float = 1.0  # m/s^2: how fast the shield lets its estimate of the lead's speed rise
     slack: float = 0.5  # m: perception noise allowed above the distance the last estimate predicts
     resume: float = 4.0  # m beyond ``standstill`` the lead must be seen before a stopped ego drives on
-    crawl: float = 3.0  # m/s: below this, within ``standstill + resume``, the distance is dead-reckoned
+    crawl: float = 3.0  # m/s: a lead slower than this is one the ego may have to stop behind
+    blind: float = 6.5  # m: closer than this (the ACC trained from 0.8 s at 8 m/s) it is dead-reckoned
+    reckon: float = 5.0  # s of dead reckoning at most, unless the ego stopped
 
     def __post_init__(self) -> None:
-        for key in ("standstill", "margin", "brake", "lead_accel", "slack", "resume", "crawl"):
+        for key in [f.name for f in fields(self) if f.name != "enabled"]:
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"acc shield {key} must be a finite number > 0, got {value}")
@@ -71,25 +75,34 @@ class PerceivedDistanceShield:
     def reset(self) -> None:
         self._previous: tuple[float, float] | None = None  # (trusted distance, ego speed)
         self._lead_speed: float | None = None
+        self._lead_decel = 0.0
+        self._reckoned = 0.0  # s of dead reckoning in a row
         self._stopped = False
+        self._time: float | None = None
 
     def safe(self, action: int, distance: float, speed: float, lead_speed: float, lead_decel: float) -> bool:
-        """Whether, after holding ``action`` one period behind a lead braking at ``lead_decel`` (to a
-        stop), the ego is still ``margin`` behind it and can still stop ``standstill`` metres behind where
-        the lead stops, or fall back to its speed ``margin`` behind it where it drives on."""
-        ego_travel, ego_speed = _travel(speed, self.accelerations[action], self.period)
-        lead_travel, lead_end = _travel(lead_speed, -lead_decel, self.period)
+        """Whether, after holding ``action`` one period behind a lead that brakes to a stop at
+        ``lead_decel`` or at ``lead_brake`` (it may start braking now; the ACC sees it one decision
+        late), the ego is still ``margin`` behind it and can still stop ``keep`` metres behind it:
+        ``standstill`` behind a lead that is braking or slow, where the ACC will see it close, else
+        ``margin``."""
         c = self.config
+        decel = max(lead_decel, c.lead_brake)
+        ego_travel, ego_speed = _travel(speed, self.accelerations[action], self.period)
+        lead_travel, lead_end = _travel(lead_speed, -decel, self.period)
         gap = distance + lead_travel - ego_travel
-        if lead_decel > 0:  # the lead goes on braking to a stop: compare both stopping points
-            room, keep = gap + _stopping(lead_end, lead_decel) - _stopping(ego_speed, c.brake), c.standstill
-        else:  # a lead that holds its speed: only the closing speed must be braked away
-            room = gap - _stopping(max(ego_speed - lead_end, 0.0), c.brake)
-            keep = c.standstill if lead_end < c.crawl else c.margin
+        room = gap + _stopping(lead_end, decel) - _stopping(ego_speed, c.brake)
+        keep = c.standstill if lead_decel > c.lead_brake / 2 or lead_speed < c.crawl else c.margin
         return gap >= c.margin and room >= keep
 
-    def choose(self, q_values: np.ndarray, distance: float, speed: float) -> int:
-        """The greedy action if it is safe, else the best-ranked safe one, else the hardest brake."""
+    def choose(self, q_values: np.ndarray, distance: float, speed: float, time: float | None = None) -> int:
+        """The greedy action if it is safe, else the best-ranked safe one, else the hardest brake.
+        ``time`` (s): a decision more than a period after the last one (a driver drove in between) starts
+        the estimate afresh."""
+        if time is not None:
+            if self._time is not None and time - self._time > 1.5 * self.period:
+                self.reset()
+            self._time = time
         distance, lead_speed, lead_decel = self._estimate(distance, speed)
         hardest = int(np.argmin(self.accelerations))
         c = self.config
@@ -113,19 +126,25 @@ class PerceivedDistanceShield:
         """The distance trusted, the lead's speed now and its braking. The lead's mean speed over the last
         period is the mean ego speed plus the rate at which the trusted distance opened; its braking, how
         that mean fell. Quick to believe the lead brakes, slow to believe it pulls away: the estimate may
-        rise by ``lead_accel`` times the period at most, and the distance only as far as that allows; below
-        ``crawl`` within ``standstill + resume`` of the lead neither may rise at all (dead reckoning)."""
+        rise by ``lead_accel`` times the period at most, and the distance only as far as that allows. Closer
+        than ``blind``, or behind a lead slower than ``crawl``, the lead is taken to go on braking as it was
+        (dead reckoning) for up to ``reckon`` seconds, and for good once the ego stopped there."""
         if self._previous is None:  # the first frame: assume steady following
             self._previous, self._lead_speed = (perceived, speed), speed
             return perceived, speed, 0.0
         c, period = self.config, self.period
         (last_distance, last_speed), before = self._previous, self._lead_speed
         mean_ego = (speed + last_speed) / 2
-        # slow and close: where the ACC never learnt to read the distance (it followed at about 8 m/s)
-        near = last_distance < c.standstill + c.resume and mean_ego < c.crawl
-        ceiling = before + (0.0 if near else c.lead_accel * period)
+        # dead reckoning where the image is no measurement: closer than the ACC ever learnt to read a
+        # distance, or behind a lead slow enough to stop behind (the ego is about to come close), for at
+        # most ``reckon`` seconds unless the ego stopped there
+        near = last_distance < c.blind or before < c.crawl
+        self._reckoned = self._reckoned + period if near else 0.0
+        near = near and (self._reckoned <= c.reckon or self._stopped)
+        # a lead seen braking goes on braking; out there, it may pull away ``lead_accel`` fast
+        ceiling = max(before - self._lead_decel * period, 0.0) if near else before + c.lead_accel * period
         distance = min(perceived, last_distance + (ceiling - mean_ego) * period + (0.0 if near else c.slack))
         lead_speed = min(max(mean_ego + (distance - last_distance) / period, 0.0), ceiling)
         lead_decel = max((before - lead_speed) / period, 0.0) if lead_speed > 0 else 0.0
-        self._previous, self._lead_speed = (distance, speed), lead_speed
+        self._previous, self._lead_speed, self._lead_decel = (distance, speed), lead_speed, lead_decel
         return distance, max(lead_speed - lead_decel * period / 2, 0.0), lead_decel  # the mean -> now

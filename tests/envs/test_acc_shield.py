@@ -1,0 +1,106 @@
+"""The learned ACC's safety shield: it keeps a safe greedy action, overrides a reckless one behind braking
+leads, and stops — and stays stopped — where perception at close range is no measurement."""
+
+import math
+from dataclasses import fields
+
+import numpy as np
+import pytest
+
+from dqn_btom.envs import ACCConfig, ACCEnv
+from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig
+from dqn_btom.world import CameraConfig, WorldConfig
+
+ACTIONS = ACCConfig().accelerations
+RECKLESS = np.asarray(ACTIONS)  # Q-values that rank the hardest acceleration first, the hardest brake last
+
+
+def drive(lead: str, shield: PerceivedDistanceShield | None, perceive=lambda d: d, set_gap: float = 1.2):
+    """A 30 s drive behind ``lead`` of a policy that always wants to accelerate; the shield sees
+    ``perceive(true distance)``. Returns (collided, final distance, final ego speed)."""
+    config = ACCConfig(
+        world=WorldConfig(lead=lead, camera=CameraConfig(height=16, width=32)),
+        set_gap=set_gap,
+        initial_gap_range=(set_gap, set_gap),
+        max_steps=30,
+    )
+    env = ACCEnv(config)
+    _, info = env.reset(seed=0)
+    if shield is not None:
+        shield.reset()
+    done = False
+    while not done:
+        if shield is None:
+            action = int(np.argmax(RECKLESS))
+        else:
+            action = shield.choose(RECKLESS, perceive(info["distance"]), info["ego_speed"])
+        _, _, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+    return info["collision"], info["distance"], info["ego_speed"]
+
+
+def make_shield(**keys) -> PerceivedDistanceShield:
+    """The reckless policy tailgates as close as the shield allows, so the shield's assumed braking
+    covers follow_leading_vehicle's 3 m/s^2 here (the default, 1.5, is for an ACC that keeps its gap)."""
+    return PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig(**{"lead_brake": 3.0, **keys}))
+
+
+@pytest.mark.parametrize(
+    "lead, lead_brake",
+    [("constant", 3.0), ("follow_leading_vehicle", 3.0), ("hard_braking", 5.0), ("stop_and_go", 3.0)],
+)
+def test_a_reckless_policy_collides_alone_and_not_through_the_shield(lead, lead_brake):
+    # the shield's guarantee holds where its assumed lead braking covers the lead's (hard_braking: 5 m/s^2)
+    assert drive(lead, None)[0] is True  # the baseline: without the shield it runs into every lead
+    collided, distance, _ = drive(lead, make_shield(lead_brake=lead_brake))
+    assert collided is False and distance > 0
+
+
+def test_one_decision_late_a_lead_braking_harder_than_assumed_is_not_always_survived():
+    # what the lead_safety numbers mean: a 5 m/s^2 stop behind a tailgater, assumed 3 m/s^2, collides
+    assert drive("hard_braking", make_shield(lead_brake=3.0))[0] is True
+
+
+def test_behind_a_stopped_lead_it_stops_near_the_standstill_distance_and_stays():
+    collided, distance, speed = drive("follow_leading_vehicle", make_shield())
+    assert not collided and speed == pytest.approx(0.0, abs=0.3)
+    assert 2.0 < distance < ShieldConfig().standstill + ShieldConfig().resume
+
+
+def test_a_lead_that_fills_the_frame_reads_far_and_the_stopped_ego_still_waits():
+    # the ACC's regression reads a lead closer than 5 m as 8 m away (no measurement at all there)
+    blind = lambda d: d if d >= 5.0 else 8.0  # noqa: E731
+    assert drive("follow_leading_vehicle", make_shield(), perceive=lambda d: d)[0] is False
+    collided, distance, _ = drive("follow_leading_vehicle", make_shield(), perceive=blind)
+    assert collided is False and distance > 0.5
+
+
+def test_steady_following_keeps_the_greedy_action():
+    shield = make_shield()
+    q = np.zeros(len(ACTIONS))
+    q[ACTIONS.index(0.2)] = 1.0
+    chosen = [shield.choose(q, 9.6 - 0.0 * k, 8.0) for k in range(10)]  # 1.2 s at 8 m/s, steady
+    assert chosen == [ACTIONS.index(0.2)] * 10 and shield.interventions == 0
+
+
+def test_a_fast_closing_distance_overrides_the_greedy_choice_with_a_brake():
+    shield = make_shield()
+    shield.choose(RECKLESS, 30.0, 10.0)  # the first frame: steady following assumed
+    action = shield.choose(RECKLESS, 22.0, 10.0)  # the distance fell by 8 m in 1 s: the lead brakes
+    assert ACTIONS[action] < 0 and shield.interventions == 1
+
+
+@pytest.mark.parametrize("key", [f.name for f in fields(ShieldConfig) if f.name != "enabled"])
+@pytest.mark.parametrize("value", [math.nan, math.inf, 0.0, -1.0])
+def test_bad_shield_settings_fail_in_one_line(key, value):
+    with pytest.raises(ValueError, match=f"acc shield {key} must be a finite number > 0"):
+        ShieldConfig(**{key: value})
+
+
+def test_a_decision_after_a_gap_in_control_starts_the_estimate_afresh():
+    # 30 m, then 22 m five seconds later (a driver drove in between): no braking lead is inferred
+    late, now = make_shield(), make_shield()
+    for shield, second in ((late, 5.0), (now, 1.0)):
+        shield.choose(RECKLESS, 30.0, 10.0, time=0.0)
+        shield.choose(RECKLESS, 22.0, 10.0, time=second)
+    assert late._lead_speed == pytest.approx(10.0) and now._lead_speed < 4.0
