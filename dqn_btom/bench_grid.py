@@ -15,8 +15,11 @@ JOBS = 2
 PAPER_GRID = Path(__file__).resolve().parent.parent / "experiments" / "paper.yaml"
 
 
-def _updates_per_second(agent_name: str, precision: str, seconds: float, queue: Any) -> None:
-    """One job: the grid's network for ``agent_name`` on one thread, updated on replayed env steps."""
+def _updates_per_second(
+    agent_name: str, overrides: list[str], precision: str, seconds: float, queue: Any
+) -> None:
+    """One job: the grid's network for ``agent_name`` (its camera and settings: the grid's ``overrides``)
+    on one thread, updated on replayed env steps."""
     import torch
 
     from dqn_btom.dqn import DQNAgent, ReplayBuffer, goals
@@ -24,7 +27,7 @@ def _updates_per_second(agent_name: str, precision: str, seconds: float, queue: 
 
     torch.set_num_threads(1)
     _, plan = builder.compose_plan(
-        [f"agent={agent_name}", "experiment=paper", f"agent.dqn.precision={precision}"]
+        [f"agent={agent_name}", "experiment=paper", *overrides, f"agent.dqn.precision={precision}"]
     )
     env, dqn = plan.make_env(), plan.dqn
     extras = goals.replay_extras(env, dqn.aux_weight, dqn.relabel_fraction, 0)
@@ -67,7 +70,8 @@ def bench_grid(seconds: float) -> Iterator[dict[str, Any]]:
         rates = {}
         for agent_name in ("acc", "acca"):
             queue = context.Queue()
-            args = (agent_name, precision, seconds, queue)
+            stage = grid.acc if agent_name == "acc" else grid.acca
+            args = (agent_name, [*grid.overrides, *stage], precision, seconds, queue)
             jobs = [context.Process(target=_updates_per_second, args=args) for _ in range(JOBS)]
             for job in jobs:
                 job.start()

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from dqn_btom.controllers import BASELINES
-from dqn_btom.pipeline import acc_report, figures, results_page, runs
+from dqn_btom.pipeline import acc_report, braking_trace, figures, results_page, runs
 from dqn_btom.pipeline.grid import Grid, acc_dir, acca_dir, accs, baselines_path, ceiling_path
 
 # Table 1 of the paper (clear weather only).
@@ -305,13 +305,19 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
     tracking = acc_report.tracking_rows(grid, data, ceilings)
     safety = acc_report.safety_rows(grid, data, ceilings)
     acc_report.figure_tracking(grid, tracking, results / "acc_tracking.png")
+    bests = [acc_dir(root, w, grid.seeds[0]) / "checkpoints" / "best.pt" for w in grid.weathers]
+    trace = []
+    if all(best.is_file() for best in bests):
+        braking_trace.figure(grid, root, results / "braking_trace.png")
+        trace = ["", "![One drive behind follow_leading_vehicle: the DQN alone and through its shield]"
+                 "(braking_trace.png)"]  # fmt: skip
     intro = (
         "The learned ACC (each seed's `best.pt`) after a 1 s step of the set gap from steady following "
         "behind the paper's lead: mean |held − set| over 20–40 s, mean over the seeds; beside it the "
         "true-state classical controller on the same actions. Then collisions per 30 s episode behind "
         "each lead profile (set gaps drawn from [1.2, 7] s)."
     )
-    page = ["# The learned ACC", "", intro, "", *acc_report.markdown(tracking, safety)]
+    page = ["# The learned ACC", "", intro, "", *acc_report.markdown(tracking, safety), *trace]
     (results / "acc_tracking.md").write_text("\n".join(page) + "\n")
     summary = {
         **meta,

@@ -58,3 +58,17 @@ def test_one_collision_behind_any_lead_fails_the_safety_target():
         0.0,
     ]
     assert acc_targets([], unsafe)["acc_no_collision_behind_any_lead"] is False
+
+
+def test_the_safety_target_reads_the_shielded_acc_and_the_table_shows_the_dqn_alone_beside_it():
+    ceilings = {"clear_noon": run((0.1, 0.1, 0.1))}
+    runs = data((0.1,) * 3, (0.1,) * 3, {"hard_braking": 0.5})  # the DQN alone collides on seed 0
+    for record in runs["acc"]["clear_noon"].values():
+        record["lead_safety_shielded"] = {lead: {"collision_rate": 0.0} for lead in LEADS}
+    rows = safety_rows(GRID, runs, ceilings)
+    targets = acc_targets([], rows)
+    assert targets["acc_no_collision_behind_any_lead"] is True
+    assert targets["acc_lead_collision_rate_per_seed_dqn_alone"]["clear_noon/hard_braking"] == [0.5, 0.0]
+    assert "| clear_noon | hard_braking | 0% / 0% | 50% / 0% | 0% |" in markdown([], rows)
+    runs["acc"]["clear_noon"][1]["lead_safety_shielded"]["hard_braking"]["collision_rate"] = 0.1
+    assert acc_targets([], safety_rows(GRID, runs, ceilings))["acc_no_collision_behind_any_lead"] is False

@@ -31,6 +31,13 @@ def test_the_paper_grid_is_the_issues_grid():
     assert grid.seeds == (0, 1, 2)
 
 
+def test_the_paper_grids_acc_and_assistant_see_through_one_camera():
+    grid = Grid.load(EXPERIMENTS / "paper.yaml")
+    acc = {o.split("camera.")[1] for o in grid.acc if ".world.camera." in o}
+    acca = {o.split("camera.")[1] for o in grid.acca if ".world.camera." in o}
+    assert acc == acca == {"height=36", "width=64", "fov_deg=40"}
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [
@@ -104,7 +111,7 @@ def reproduce(cwd: Path, *args: str) -> subprocess.CompletedProcess:
 def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(tmp_path):
     reproduce(tmp_path, "--runs", "runs", "--results", "results")
     results = tmp_path / "results"
-    for figure in ("figure4.png", "figure5.png"):
+    for figure in ("figure4.png", "figure5.png", "braking_trace.png", "acc_tracking.png"):
         image = cv2.imread(str(results / figure))
         assert image is not None and image.shape[0] > 200 and image.shape[1] > 400
     with open(results / "table1.csv") as f:

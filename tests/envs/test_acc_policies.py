@@ -1,0 +1,63 @@
+"""The learned ACC's policies: ``ShieldedACC`` reads the perceived distance from the right auxiliary
+output, starts afresh at every episode, and refuses an ACC without an affordance head."""
+
+import numpy as np
+import pytest
+
+from dqn_btom.envs import ACCConfig, ACCEnv
+from dqn_btom.envs.acc_policies import ShieldedACC
+from dqn_btom.envs.acc_shield import ShieldConfig
+from dqn_btom.pipeline.evaluate import lead_safety
+from dqn_btom.world import CameraConfig, WorldConfig
+
+CONFIG = ACCConfig(world=WorldConfig(camera=CameraConfig(height=16, width=32)), set_gap_range=(1.2, 3.0))
+
+
+class PerfectPerception:
+    """A stand-in for a trained ACC: Q-values that always want the hardest acceleration, and an
+    auxiliary head that reads the true distance (the env it watches), scaled as ACC-v0's targets are."""
+
+    aux_outputs = len(ACCEnv.AUX_TARGETS)
+
+    def __init__(self) -> None:
+        self.env: ACCEnv | None = None
+        self.calls = 0
+
+    def perceive(self, obs):
+        self.calls += 1
+        aux = np.zeros(self.aux_outputs, np.float32)
+        aux[ACCEnv.AUX_TARGETS.index("distance_50m")] = self.env.world.distance / 50.0
+        return np.asarray(CONFIG.accelerations), aux
+
+
+def test_the_shield_reads_the_perceived_distance_and_every_episode_starts_afresh(monkeypatch):
+    agent = PerfectPerception()
+    made = []
+    original_init = ACCEnv.__init__
+
+    def remember(self, *args, **kwargs):
+        original_init(self, *args, **kwargs)
+        agent.env = self
+        made.append(self)
+
+    monkeypatch.setattr(ACCEnv, "__init__", remember)
+    policy = ShieldedACC(agent, CONFIG, ShieldConfig(lead_brake=3.0))
+    resets = []
+    original_reset = policy.shield.reset
+    policy.shield.reset = lambda: resets.append(1) or original_reset()
+    reckless = lambda obs, info: int(np.argmax(CONFIG.accelerations))  # noqa: E731
+    alone = lead_safety(CONFIG, reckless, episodes=3, seed=0)
+    shielded = lead_safety(CONFIG, policy, episodes=3, seed=0)
+    for lead in ("follow_leading_vehicle", "hard_braking"):
+        assert alone[lead]["collision_rate"] == 1.0
+    assert shielded["follow_leading_vehicle"]["collision_rate"] == 0.0
+    assert len(resets) >= 3 * 3  # one fresh estimate per episode, behind each of the three leads
+    assert agent.calls > 0
+
+
+def test_an_acc_without_an_affordance_head_is_refused_in_one_line():
+    class NoHead:
+        aux_outputs = 0
+
+    with pytest.raises(ValueError, match="no affordance head of 5 outputs.*acc_shield.enabled=false"):
+        ShieldedACC(NoHead(), CONFIG)
