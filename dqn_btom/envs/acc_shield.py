@@ -92,15 +92,15 @@ class PerceivedDistanceShield:
         lead_travel, lead_end = _travel(lead_speed, -decel, self.period)
         gap = distance + lead_travel - ego_travel
         room = gap + _stopping(lead_end, decel) - _stopping(ego_speed, c.brake)
-        keep = c.standstill if lead_decel > c.lead_brake / 2 or lead_speed < c.crawl else c.margin
+        keep = c.standstill if lead_decel > c.lead_brake or lead_speed < c.crawl else c.margin
         return gap >= c.margin and room >= keep
 
     def choose(self, q_values: np.ndarray, distance: float, speed: float, time: float | None = None) -> int:
         """The greedy action if it is safe, else the best-ranked safe one, else the hardest brake.
-        ``time`` (s): a decision more than a period after the last one (a driver drove in between) starts
-        the estimate afresh."""
+        ``time`` (s): a decision more than a period after the last one (a driver drove in between, however
+        briefly: the ego's speed then says nothing of the lead's) starts the estimate afresh."""
         if time is not None:
-            if self._time is not None and time - self._time > 1.5 * self.period:
+            if self._time is not None and time - self._time > self.period + 1e-6:
                 self.reset()
             self._time = time
         distance, lead_speed, lead_decel = self._estimate(distance, speed)
@@ -129,8 +129,8 @@ class PerceivedDistanceShield:
         rise by ``lead_accel`` times the period at most, and the distance only as far as that allows. Closer
         than ``blind``, or behind a lead slower than ``crawl``, the lead is taken to go on braking as it was
         (dead reckoning) for up to ``reckon`` seconds, and for good once the ego stopped there."""
-        if self._previous is None:  # the first frame: assume steady following
-            self._previous, self._lead_speed = (perceived, speed), speed
+        if self._previous is None:  # the first frame: assume steady following, a guess, not a measurement
+            self._previous, self._lead_speed, self._measured = (perceived, speed), speed, False
             return perceived, speed, 0.0
         c, period = self.config, self.period
         (last_distance, last_speed), before = self._previous, self._lead_speed
@@ -145,6 +145,9 @@ class PerceivedDistanceShield:
         ceiling = max(before - self._lead_decel * period, 0.0) if near else before + c.lead_accel * period
         distance = min(perceived, last_distance + (ceiling - mean_ego) * period + (0.0 if near else c.slack))
         lead_speed = min(max(mean_ego + (distance - last_distance) / period, 0.0), ceiling)
-        lead_decel = max((before - lead_speed) / period, 0.0) if lead_speed > 0 else 0.0
+        # braking is a change between two measured speeds: after a hand-back the ego may still be closing
+        # in, and the first frame's guess (steady following) would read as a lead braking
+        lead_decel = max((before - lead_speed) / period, 0.0) if lead_speed > 0 and self._measured else 0.0
         self._previous, self._lead_speed, self._lead_decel = (distance, speed), lead_speed, lead_decel
+        self._measured = True
         return distance, max(lead_speed - lead_decel * period / 2, 0.0), lead_decel  # the mean -> now

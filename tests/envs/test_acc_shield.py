@@ -97,10 +97,20 @@ def test_bad_shield_settings_fail_in_one_line(key, value):
         ShieldConfig(**{key: value})
 
 
-def test_a_decision_after_a_gap_in_control_starts_the_estimate_afresh():
-    # 30 m, then 22 m five seconds later (a driver drove in between): no braking lead is inferred
+@pytest.mark.parametrize("gap", [1.05, 5.0])  # a driver drove for 50 ms, or for 4 s, in between
+def test_a_decision_after_a_gap_in_control_starts_the_estimate_afresh(gap):
+    # 30 m, then 22 m: after a gap in control no braking lead is inferred from it; one period later it is
     late, now = make_shield(), make_shield()
-    for shield, second in ((late, 5.0), (now, 1.0)):
+    for shield, second in ((late, gap), (now, 1.0)):
         shield.choose(RECKLESS, 30.0, 10.0, time=0.0)
         shield.choose(RECKLESS, 22.0, 10.0, time=second)
     assert late._lead_speed == pytest.approx(10.0) and now._lead_speed < 4.0
+
+
+def test_a_hand_back_while_closing_in_reads_as_closing_not_as_a_braking_lead():
+    # the driver hands back at 7.2 m, the ego 2 m/s faster than the lead at 8 m/s: the first frame's
+    # guess (steady following) is no measurement, so the next estimate shows no braking
+    shield = make_shield()
+    shield.choose(RECKLESS, 7.2, 10.0, time=0.0)
+    shield.choose(RECKLESS, 7.2 - 2.0 + 0.5, 9.0, time=1.0)  # braked at 2 m/s^2 for one period
+    assert shield._lead_decel == 0.0 and shield._lead_speed == pytest.approx(8.0)
