@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
@@ -39,6 +39,10 @@ class ACCConfig:
     # each episode starts this many s (drawn uniformly) into the lead's profile, so that a braking event
     # late in a profile falls inside a short episode; None: at its start
     lead_start_range: tuple[float, float] | None = None
+    # each episode the lead starts at (and a lead without a schedule cruises at) a speed drawn uniformly
+    # from this range, so the ACC also learns to read distances behind faster and slower leads; None:
+    # the profile's own speed
+    lead_speed_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         presets.require_finite(self, "acc")
@@ -70,6 +74,11 @@ class ACCConfig:
         ):
             raise ValueError(
                 f"acc.lead_start_range must satisfy 0 <= low <= high, got {self.lead_start_range}"
+            )
+        speeds = self.lead_speed_range
+        if speeds is not None and not 0 < speeds[0] <= speeds[1] <= dyn.max_speed:
+            raise ValueError(
+                f"acc.lead_speed_range must satisfy 0 < low <= high <= {dyn.max_speed}, got {speeds}"
             )
         closing = self.initial_closing_range
         if closing is not None and not closing[0] <= closing[1]:
@@ -161,6 +170,10 @@ class ACCEnv(gym.Env):
             self.set_gap = float(self.np_random.uniform(*self.config.set_gap_range))
         if len(self._leads) > 1:
             self.world.lead = self._leads[int(self.np_random.integers(len(self._leads)))]
+        if self.config.lead_speed_range is not None:
+            speed = float(self.np_random.uniform(*self.config.lead_speed_range))
+            lead = self._leads[0] if len(self._leads) == 1 else self.world.lead
+            self.world.lead = replace(lead, initial_speed=speed)
         start = options.get("start_time", 0.0)
         if self.config.lead_start_range is not None and "start_time" not in options:
             start = float(self.np_random.uniform(*self.config.lead_start_range))

@@ -171,3 +171,19 @@ def test_config_dataclass_and_mapping_agree():
 def test_a_non_finite_acc_number_is_refused_in_the_python_api_too(config, key):
     with pytest.raises(ValueError, match=f"^acc.{key} must be finite, got "):
         ACCConfig(**config)
+
+
+def test_lead_speed_range_draws_the_leads_speed_per_episode_and_refuses_a_bad_range():
+    config = ACCConfig(lead_speed_range=(6.0, 11.0), initial_gap_range=(1.5, 1.5))
+    env = ACCEnv(config)
+    speeds = []
+    for seed in range(20):
+        _, info = env.reset(seed=seed)
+        speeds.append(info["lead_speed"])
+        assert info["ego_speed"] == info["lead_speed"]  # steady following behind it
+        assert info["distance"] == pytest.approx(1.5 * info["lead_speed"])
+    assert min(speeds) >= 6.0 and max(speeds) <= 11.0 and max(speeds) - min(speeds) > 2.0
+    assert [ACCEnv(config).reset(seed=s)[1]["lead_speed"] for s in range(3)] == speeds[:3]
+    for bad in [(0.0, 5.0), (9.0, 6.0), (5.0, 1e3)]:
+        with pytest.raises(ValueError, match="acc.lead_speed_range must satisfy"):
+            ACCConfig(lead_speed_range=bad)
