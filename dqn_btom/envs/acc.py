@@ -172,8 +172,7 @@ class ACCEnv(gym.Env):
             self.world.lead = self._leads[int(self.np_random.integers(len(self._leads)))]
         if self.config.lead_speed_range is not None:
             speed = float(self.np_random.uniform(*self.config.lead_speed_range))
-            lead = self._leads[0] if len(self._leads) == 1 else self.world.lead
-            self.world.lead = replace(lead, initial_speed=speed)
+            self.world.lead = replace(self.world.lead, initial_speed=speed)
         start = options.get("start_time", 0.0)
         if self.config.lead_start_range is not None and "start_time" not in options:
             start = float(self.np_random.uniform(*self.config.lead_start_range))

@@ -54,12 +54,18 @@ def check_fits(
 class ShieldedACC:
     """A trained ACC's greedy actions through :class:`PerceivedDistanceShield`, which reads the distance
     the DQN's own auxiliary head perceives in the frame (``ACCEnv.AUX_TARGETS``), never the true one.
-    Called as ``policy(obs, info)`` it starts afresh whenever the env's clock did not advance (a reset)."""
+    Called as ``policy(obs, info)`` (a rollout's policy) it reads the env's clock from ``info``, so each
+    episode starts afresh."""
 
     _DISTANCE = ACCEnv.AUX_TARGETS.index("distance_50m")
 
+    @staticmethod
+    def fits(agent: Any) -> bool:
+        """Whether ``agent`` regresses ACC-v0's affordances, the perceived distance among them."""
+        return getattr(agent, "aux_outputs", 0) == len(ACCEnv.AUX_TARGETS)
+
     def __init__(self, agent: Any, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
-        if getattr(agent, "aux_outputs", 0) != len(ACCEnv.AUX_TARGETS):
+        if not self.fits(agent):
             raise ValueError(
                 "the ACC's shield reads the distance its auxiliary head perceives: this ACC has no "
                 f"affordance head of {len(ACCEnv.AUX_TARGETS)} outputs (dqn.aux_weight > 0); "
@@ -68,7 +74,6 @@ class ShieldedACC:
         self.agent = agent
         period, config_ = config.decision_period, shield or ShieldConfig()
         self.shield = PerceivedDistanceShield(config.accelerations, period, config_)
-        self._clock = float("inf")
 
     def reset(self) -> None:
         self.shield.reset()
@@ -80,11 +85,7 @@ class ShieldedACC:
         return self.shield.choose(q_values, distance, float(obs["speed"][0]), time)
 
     def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
-        clock = float(info.get("time", 0.0))
-        if clock <= self._clock:
-            self.reset()
-        self._clock = clock
-        return self.act(obs, clock)
+        return self.act(obs, float(info["time"]))
 
 
 class LearnedACC:

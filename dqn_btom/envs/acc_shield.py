@@ -21,7 +21,7 @@ import numpy as np
 
 @dataclass(frozen=True)
 class ShieldConfig:
-    """``standstill``: the perceived distance (m) the shield keeps to a stopped lead. The ACC's 40°
+    """``standstill``: the perceived distance (m) the shield keeps to a stopped lead. The paper grid's 40°
     dashcam at the bumper loses the lead's lower edge closer than about 6 m and its sides closer than
     2.5 m; the ACC, trained behind the paper's lead, perceives a lead at 3-5 m about 1 m too far and one
     closer than 2.5 m as no distance at all, so the shield stops the ego while it still sees the lead.
@@ -78,14 +78,15 @@ class PerceivedDistanceShield:
         self._lead_decel = 0.0
         self._reckoned = 0.0  # s of dead reckoning in a row
         self._stopped = False
+        self._measured = False  # whether the lead's speed estimate came from two frames, not a guess
         self._time: float | None = None
 
     def safe(self, action: int, distance: float, speed: float, lead_speed: float, lead_decel: float) -> bool:
         """Whether, after holding ``action`` one period behind a lead that brakes to a stop at
         ``lead_decel`` or at ``lead_brake`` (it may start braking now; the ACC sees it one decision
         late), the ego is still ``margin`` behind it and can still stop ``keep`` metres behind it:
-        ``standstill`` behind a lead that is braking or slow, where the ACC will see it close, else
-        ``margin``."""
+        ``standstill`` behind a lead seen braking harder than ``lead_brake`` or slow, where the ACC will
+        see it close, else ``margin``."""
         c = self.config
         decel = max(lead_decel, c.lead_brake)
         ego_travel, ego_speed = _travel(speed, self.accelerations[action], self.period)
@@ -97,10 +98,11 @@ class PerceivedDistanceShield:
 
     def choose(self, q_values: np.ndarray, distance: float, speed: float, time: float | None = None) -> int:
         """The greedy action if it is safe, else the best-ranked safe one, else the hardest brake.
-        ``time`` (s): a decision more than a period after the last one (a driver drove in between, however
-        briefly: the ego's speed then says nothing of the lead's) starts the estimate afresh."""
+        ``time`` (s, the world's clock): a decision that is not one period after the last starts the
+        estimate afresh — a new episode, or a driver who drove in between, however briefly (the ego's
+        speed then says nothing of the lead's)."""
         if time is not None:
-            if self._time is not None and time - self._time > self.period + 1e-6:
+            if self._time is not None and abs(time - self._time - self.period) > 1e-6:
                 self.reset()
             self._time = time
         distance, lead_speed, lead_decel = self._estimate(distance, speed)
@@ -130,7 +132,7 @@ class PerceivedDistanceShield:
         than ``blind``, or behind a lead slower than ``crawl``, the lead is taken to go on braking as it was
         (dead reckoning) for up to ``reckon`` seconds, and for good once the ego stopped there."""
         if self._previous is None:  # the first frame: assume steady following, a guess, not a measurement
-            self._previous, self._lead_speed, self._measured = (perceived, speed), speed, False
+            self._previous, self._lead_speed = (perceived, speed), speed
             return perceived, speed, 0.0
         c, period = self.config, self.period
         (last_distance, last_speed), before = self._previous, self._lead_speed

@@ -105,7 +105,7 @@ def acc_driving(
 
 def _learned_acc_driving(config: ACCConfig, agent: DQNAgent, episodes: int, seed: int) -> dict[str, Any]:
     greedy = lambda obs, _info: agent.act(obs, eval_mode=True)  # noqa: E731
-    shielded = ShieldedACC(agent, config) if agent.aux_outputs == len(ACCEnv.AUX_TARGETS) else None
+    shielded = ShieldedACC(agent, config) if ShieldedACC.fits(agent) else None
     return acc_driving(config, greedy, episodes, seed, shielded)
 
 
