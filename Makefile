@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: venv test test-fast lint format bench tensorboard mutation reproduce reproduce-quick clean
+.PHONY: venv test test-fast lint format bench tensorboard mutation reproduce reproduce-quick reproduce-population clean
 
 venv: $(STAMP)
 
@@ -44,6 +44,10 @@ tensorboard: $(STAMP)
 # The paper's grid (experiments/paper.yaml); a rerun reuses finished runs, FORCE=1 retrains them all.
 reproduce: $(STAMP)
 	$(VENV)/bin/dqn-btom-reproduce --grid experiments/paper.yaml --results results $(if $(FORCE),--force)
+
+# One assistant for every driver (experiments/population.yaml, issue 13): not part of the paper grid.
+reproduce-population: $(STAMP)
+	$(VENV)/bin/dqn-btom-population --grid experiments/population.yaml --results results/population $(if $(FORCE),--force)
 
 # The same pipeline on the quick preset: a couple of minutes, numbers that mean nothing.
 reproduce-quick: $(STAMP)

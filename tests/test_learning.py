@@ -100,3 +100,39 @@ def test_the_trained_acca_serves_a_driver_no_constant_suggestion_serves(tmp_path
         assert rate["trained"] > best_constant + 0.3
     mean = lambda key: np.mean([r[key] for r in rates])  # noqa: E731
     assert mean("trained") >= 0.7 * mean("belief_greedy")  # measured: 82% of it
+
+
+def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_better_than_a_fixed_5s_gap(
+    tmp_path,
+):
+    from dqn_btom.controllers import FixedGapAssistant
+    from dqn_btom.envs import ACCAEnv
+    from dqn_btom.pipeline.population_eval import drive, drive_metrics
+
+    camera = [
+        f"agent.env.acc.world.camera.{k}={v}" for k, v in (("height", 36), ("width", 64), ("fov_deg", 40))
+    ]
+    agent, plan, _ = trained(
+        tmp_path,
+        [
+            "agent=acca",
+            "driver=population",
+            "agent.use_belief=true",
+            "experiment.episodes=150",
+            "seed=0",
+            "agent.env.belief.change_threshold=12.0",
+            *camera,
+        ],
+    )
+    config = plan.env_config
+    unseen = [d for d in config.driver.held_out_drivers() if d.name in ("aggressive", "edge-long")]
+    assert not {d.name for d in unseen} & {d.name for d in config.driver.training_drivers()}
+    env = ACCAEnv(config)
+    greedy = lambda obs, _info: agent.act(obs, eval_mode=True)  # noqa: E731
+    for index, driver in enumerate(unseen):
+        seed = SEEDS.metrics + index
+        learned = drive_metrics(drive(env, greedy, driver, 5, seed), config.interval, 1.2, 7.0)
+        fixed = drive_metrics(drive(env, FixedGapAssistant().act, driver, 5, seed), config.interval, 1.2, 7.0)
+        rates = f"population ACCA {learned['success_rate']:.1%}, fixed 5 s {fixed['success_rate']:.1%}"
+        print(f"{driver.name}: {rates}")
+        assert learned["success_rate"] > fixed["success_rate"] + 0.3

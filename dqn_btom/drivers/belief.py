@@ -8,13 +8,24 @@ is :meth:`BeliefFilter.predict` (the sum: preferences drift slowly, a Gaussian r
 :meth:`BeliefFilter.update` (the product with the observation's likelihood). Both work on log
 probabilities, normalised after every step, so 10^5 updates stay finite and exact to rounding.
 
+A random walk follows a preference that drifts, not a driver who hands the wheel to someone else. Two
+standard answers are options of the same filter: hazard-rate forgetting (``hazard``: with probability
+h per prediction the driver may be anyone, b <- (1 - h) b + h prior, the transition of Adams & MacKay's
+change-point model summed over run lengths) and a change detector (``change_threshold``: Page's CUSUM
+of the log predictive ratio between a belief restarted from the prior and the running one; above the
+threshold the change is flagged and the restarted belief, which has seen only the new driver, replaces
+the old one).
+
 :class:`InversePlanner` supplies the likelihoods from the driver model itself: an action the driver took
 (or did not take) at a gap the ADAS measured, and the gap at which the driver handed control back.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -23,20 +34,29 @@ from dqn_btom.drivers.model import DriverModel
 
 @dataclass(frozen=True)
 class BeliefConfig:
-    """Grid of preferred gaps (s) and the drift of preferences per prediction step (s)."""
+    """Grid of preferred gaps (s), the drift of preferences per prediction step (s), the hazard of a
+    new driver per prediction step and the change detector's threshold (nats; 0: no detector)."""
 
     low: float = 0.5
     high: float = 8.0
     step: float = 0.05
     drift: float = 0.02
+    hazard: float = 0.0
+    change_threshold: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0 < self.low < self.high:
             raise ValueError(f"belief grid needs 0 < low < high, got low={self.low}, high={self.high}")
         if not 0 < self.step < self.high - self.low:
             raise ValueError(f"belief step must lie in (0, high - low), got {self.step}")
-        if self.drift < 0:
+        if not self.drift >= 0:  # also refuses nan
             raise ValueError(f"belief drift must be >= 0, got {self.drift}")
+        if not 0.0 <= self.hazard < 1.0:
+            raise ValueError(f"belief hazard must lie in [0, 1), got {self.hazard}")
+        if not (math.isfinite(self.change_threshold) and self.change_threshold >= 0):
+            raise ValueError(
+                f"belief change_threshold must be a finite number >= 0, got {self.change_threshold}"
+            )
 
 
 def _logsumexp(values: np.ndarray, axis: int | None = None) -> np.ndarray:
@@ -45,6 +65,13 @@ def _logsumexp(values: np.ndarray, axis: int | None = None) -> np.ndarray:
     with np.errstate(divide="ignore"):  # log(0) = -inf is the right answer for an empty sum
         total = np.log(np.sum(np.exp(values - peak), axis=axis, keepdims=True)) + peak
     return total if axis is None else np.squeeze(total, axis=axis)
+
+
+def _normalised(log_belief: np.ndarray) -> np.ndarray:
+    total = _logsumexp(log_belief)
+    if not np.isfinite(total):
+        raise FloatingPointError("the belief vanished: an observation had zero likelihood everywhere")
+    return log_belief - total
 
 
 class BeliefFilter:
@@ -67,26 +94,67 @@ class BeliefFilter:
         self.reset()
 
     def reset(self) -> None:
-        self.log_belief = np.full(len(self.grid), -np.log(len(self.grid)))
+        self.log_belief = self._prior()
+        self.changes = 0  # changes of driver flagged since the reset
+        self._restart()
+
+    def _prior(self) -> np.ndarray:
+        return np.full(len(self.grid), -np.log(len(self.grid)))
+
+    def _restart(self) -> None:
+        """The detector's alternative starts afresh: a belief that has seen nothing yet."""
+        self._fresh, self._cusum = self._prior(), 0.0
 
     def predict(self) -> None:
-        """sum_s P(s' | s) b(s): the preference may have drifted since the last step."""
-        self.log_belief = _logsumexp(self._log_kernel + self.log_belief[None, :], axis=1)
-        self._normalise()
+        """sum_s P(s' | s) b(s): the preference may have drifted since the last step (and, with a hazard,
+        the driver may have changed)."""
+        self.log_belief = self._drifted(self.log_belief)
+        if self.config.hazard > 0:
+            h = self.config.hazard
+            self.log_belief = np.logaddexp(np.log1p(-h) + self.log_belief, math.log(h) + self._prior())
+        if self.config.change_threshold > 0:
+            self._fresh = self._drifted(self._fresh)
 
-    def update(self, log_likelihood: np.ndarray) -> None:
-        """Multiply in P(o | s') (given as a log, per grid point) and renormalise."""
+    def _drifted(self, log_belief: np.ndarray) -> np.ndarray:
+        return _normalised(_logsumexp(self._log_kernel + log_belief[None, :], axis=1))
+
+    def update(self, log_likelihood: np.ndarray) -> bool:
+        """Multiply in P(o | s') (given as a log, per grid point) and renormalise. Returns whether the
+        change detector flagged a new driver with this observation."""
         log_likelihood = np.asarray(log_likelihood, np.float64)
         if log_likelihood.shape != self.grid.shape:
             raise ValueError(f"likelihood has shape {log_likelihood.shape}, the grid {self.grid.shape}")
-        self.log_belief = self.log_belief + log_likelihood
-        self._normalise()
+        posterior = self.log_belief + log_likelihood
+        if self.config.change_threshold <= 0:
+            self.log_belief = _normalised(posterior)
+            return False
+        fresh = self._fresh + log_likelihood
+        # Page's CUSUM of log p(o | restarted) - log p(o | running): both beliefs are normalised
+        self._cusum += (_logsumexp(fresh) - _logsumexp(posterior)).item()
+        self.log_belief, self._fresh = _normalised(posterior), _normalised(fresh)
+        if self._cusum <= 0:
+            self._restart()  # the running belief explains the data at least as well
+        elif self._cusum > self.config.change_threshold:
+            self.log_belief, self.changes = self._fresh, self.changes + 1
+            self._restart()
+            return True
+        return False
 
-    def _normalise(self) -> None:
-        total = _logsumexp(self.log_belief)
-        if not np.isfinite(total):
-            raise FloatingPointError("the belief vanished: an observation had zero likelihood everywhere")
-        self.log_belief = self.log_belief - total
+    def detector_state(self) -> dict[str, Any]:
+        """The change detector's state (and the count of changes), for an exact resume."""
+        return {"fresh": self._fresh.copy(), "cusum": self._cusum, "changes": self.changes}
+
+    def load_detector_state(self, state: Mapping[str, Any]) -> None:
+        self._fresh = np.asarray(state["fresh"], np.float64).copy()
+        self._cusum, self.changes = float(state["cusum"]), int(state["changes"])
+
+    def credible_interval(self, mass: float = 0.9) -> tuple[float, float]:
+        """The central interval of the grid holding ``mass`` of the belief (s)."""
+        cumulative = np.cumsum(self.probabilities)
+        tail = 0.5 * (1.0 - mass)
+        low = int(np.searchsorted(cumulative, tail))
+        high = int(np.searchsorted(cumulative, 1.0 - tail))
+        return float(self.grid[low]), float(self.grid[min(high, len(self.grid) - 1)])
 
     @property
     def probabilities(self) -> np.ndarray:
@@ -121,11 +189,12 @@ class InversePlanner:
         self.model = model
         self.belief = belief
 
-    def observe_action(self, gap: float, action: int) -> None:
-        """The driver, at measured ``gap``, did ``action`` (``NONE`` counts: a quiet moment is evidence)."""
+    def observe_action(self, gap: float, action: int) -> bool:
+        """The driver, at measured ``gap``, did ``action`` (``NONE`` counts: a quiet moment is evidence).
+        Returns whether a change of driver was flagged."""
         likelihood = self.model.action_likelihood(gap, self.belief.grid)[:, action]
-        self.belief.update(np.log(np.maximum(likelihood, 1e-300)))
+        return self.belief.update(np.log(np.maximum(likelihood, 1e-300)))
 
-    def observe_release(self, revealed_gap: float) -> None:
+    def observe_release(self, revealed_gap: float) -> bool:
         """The driver handed control back at ``revealed_gap``: their preference, seen through their eyes."""
-        self.belief.update(self.model.release_log_likelihood(revealed_gap, self.belief.grid))
+        return self.belief.update(self.model.release_log_likelihood(revealed_gap, self.belief.grid))

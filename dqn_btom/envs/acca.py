@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -27,8 +27,9 @@ from gymnasium import spaces
 
 from dqn_btom import presets
 from dqn_btom.controllers import ConstantTimeGapController
-from dqn_btom.drivers import DriverConfig, DriverModel, load_driver
+from dqn_btom.drivers import DriverConfig, DriverModel
 from dqn_btom.drivers.belief import BeliefConfig, BeliefFilter, InversePlanner
+from dqn_btom.drivers.population import DriverPopulation, load_drivers
 from dqn_btom.drivers.takeover import Takeover
 from dqn_btom.envs.acc import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import ClassicalACC, LearnedACC
@@ -47,7 +48,7 @@ class ACCAConfig:
     acc: ACCConfig = field(default_factory=ACCConfig)
     acc_checkpoint: str | None = None  # a trained ACC (dqn_btom checkpoint); None: the classical ACC
     acc_shield: ShieldConfig = field(default_factory=ShieldConfig)  # the learned ACC's safety override
-    driver: str | DriverConfig = "conservative"
+    driver: str | DriverConfig | DriverPopulation = "conservative"
     belief: BeliefConfig = field(default_factory=BeliefConfig)
     reward: ACCAReward = field(default_factory=ACCAReward)
     interval: float = 10.0
@@ -59,6 +60,7 @@ class ACCAConfig:
     persist_set_gap: bool = True
     start_at_set_gap: bool = True  # each episode starts following at the set gap, not at the lead's distance
     use_belief: bool = False
+    episodes_per_driver: int = 10  # with a population: a new driver (a new run) every this many episodes
 
     def __post_init__(self) -> None:
         presets.require_finite(self, "acca")
@@ -77,13 +79,13 @@ class ACCAConfig:
         steps = self.interval / self.acc.world.dynamics.dt
         if self.interval <= 0 or abs(steps - round(steps)) > 1e-6:
             raise ValueError(f"acca.interval must be a positive multiple of dt, got {self.interval}")
-        if self.max_steps < 1:
-            raise ValueError(f"acca.max_steps must be >= 1, got {self.max_steps}")
+        if self.max_steps < 1 or self.episodes_per_driver < 1:
+            raise ValueError("acca.max_steps and acca.episodes_per_driver must be >= 1")
         low, high = self.acc.gap_bounds
         if not (low <= self.gap_floor and self.gap_max <= high):
             raise ValueError("acca's [gap_floor, gap_max] must lie within acc.set_gap_range")
         if isinstance(self.driver, str):
-            object.__setattr__(self, "driver", load_driver(self.driver))
+            object.__setattr__(self, "driver", load_drivers(self.driver))
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> ACCAConfig:
@@ -91,7 +93,7 @@ class ACCAConfig:
         if isinstance(data.get("acc"), Mapping):
             data["acc"] = ACCConfig.from_mapping(data["acc"])
         if isinstance(data.get("driver"), Mapping):
-            data["driver"] = load_driver(data["driver"])
+            data["driver"] = load_drivers(data["driver"])
         if isinstance(data.get("belief"), Mapping):
             data["belief"] = presets.build(BeliefConfig, data["belief"], "acca.belief")
         if isinstance(data.get("reward"), Mapping):
@@ -128,10 +130,13 @@ class ACCAEnv(gym.Env):
         self.config, self.render_mode = config, render_mode
         self.acc_env = ACCEnv(config.acc)
         self.world = self.acc_env.world
-        self.driver = DriverModel(config.driver, self.world.weather)
+        population = config.driver if isinstance(config.driver, DriverPopulation) else None
+        self._training_drivers = population.training_drivers() if population else None
+        # the car inverts the model of the driver it was set up for; with a population, a nominal one
+        assumed = population.nominal() if population else config.driver
         self.belief = BeliefFilter(config.belief)
-        self.observer = InversePlanner(self.driver, self.belief)
-        self.takeover = Takeover(self.driver, self.observer)
+        self.observer = InversePlanner(DriverModel(assumed, self.world.weather), self.belief)
+        self._seat(population.nominal() if population else config.driver)
         self.acc = (
             LearnedACC(
                 config.acc_checkpoint, self.acc_env, (config.gap_floor, config.gap_max), config.acc_shield
@@ -156,26 +161,59 @@ class ACCAEnv(gym.Env):
         self.action_space = spaces.Discrete(3)
         self._physics_per_interval = round(config.interval / config.acc.world.dynamics.dt)
         self._frame = np.zeros((cam.height, cam.width, 3), np.uint8)
+        self._episodes_with_driver = 0
         self._new_run()
 
-    def _new_run(self) -> None:
+    def _seat(self, driver: DriverConfig) -> None:
+        """``driver`` takes the wheel (told to the car or not: the observer and the belief are kept)."""
+        self.driver = DriverModel(driver, self.world.weather)
+        self.takeover = Takeover(self.driver, self.observer)
+
+    def driver_preference(self, driver: DriverConfig) -> float:
+        """The gap ``driver`` prefers in this env's weather (s)."""
+        return DriverModel(driver, self.world.weather).preferred_gap
+
+    def change_driver(self, driver: str | Mapping[str, Any] | DriverConfig) -> None:
+        """Another driver takes over without telling the car: the set gap and the belief stay as they
+        are, and the new driver starts watching at the next check."""
+        new = load_drivers(driver)
+        if not isinstance(new, DriverConfig):
+            raise TypeError("change_driver takes one driver, not a population")
+        self._seat(new)
+        self.takeover.reset(self.world.time)
+
+    def _new_run(self, driver: Any = None) -> None:
         self.set_gap = self.config.initial_set_gap
         self.belief.reset()
-        self._steps = 0
+        self._steps = self._episodes_with_driver = 0
+        if driver is not None:
+            self.change_driver(driver)
+        elif self._training_drivers is not None:
+            drawn = self._training_drivers[int(self.np_random.integers(len(self._training_drivers)))]
+            self._seat(drawn)
         self.takeover.direction = None
 
     # ------------------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        driver = (options or {}).get("driver")
+        if driver is not None and seed is None:
+            raise ValueError("reset(options={'driver': ...}) starts a new run: pass a seed too")
         if seed is not None:
-            self._new_run()
+            self._new_run(driver)
+        elif (
+            self._training_drivers is not None
+            and self._episodes_with_driver >= self.config.episodes_per_driver
+        ):
+            self._new_run()  # the population's next driver: a new run, told to the car
         elif not self.config.persist_set_gap:
             self.set_gap = self.config.initial_set_gap
-        options: dict[str, Any] = {"set_gap": self.set_gap}
+        self._episodes_with_driver += 1
+        start: dict[str, Any] = {"set_gap": self.set_gap}
         if self.config.start_at_set_gap:
             lead = self.world.lead
-            options["initial_distance"] = max(self.set_gap * lead.initial_speed, 2.0)
-        self.acc_env.reset(seed=int(self.np_random.integers(2**31)), options=options)
+            start["initial_distance"] = max(self.set_gap * lead.initial_speed, 2.0)
+        self.acc_env.reset(seed=int(self.np_random.integers(2**31)), options=start)
         self.acc.reset()
         self._steps = 0
         self.takeover.reset(self.world.time)
@@ -251,12 +289,22 @@ class ACCAEnv(gym.Env):
 
     # ------------------------------------------------------------------------------ run state
     def state_dict(self) -> dict[str, Any]:
-        """What persists between episodes (the set gap, the belief), for an exact resume."""
-        return {"set_gap": self.set_gap, "log_belief": self.belief.log_belief.copy()}
+        """What persists between episodes (the set gap, the belief, who drives), for an exact resume."""
+        return {
+            "set_gap": self.set_gap,
+            "log_belief": self.belief.log_belief.copy(),
+            "driver": asdict(self.driver.config),
+            "episodes_with_driver": self._episodes_with_driver,
+            "belief_detector": self.belief.detector_state(),
+        }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.set_gap = float(state["set_gap"])
         self.belief.log_belief = np.asarray(state["log_belief"], np.float64).copy()
+        if "driver" in state:  # saved before populations: the config's driver
+            self._seat(load_drivers(dict(state["driver"])))
+            self._episodes_with_driver = int(state["episodes_with_driver"])
+            self.belief.load_detector_state(state["belief_detector"])
 
     # ------------------------------------------------------------------------------ views
     def observation(self) -> dict[str, np.ndarray]:
@@ -288,5 +336,7 @@ class ACCAEnv(gym.Env):
             "belief_mean": self.belief.mean,
             "belief_std": self.belief.std,
             "preferred_gap": self.driver.preferred_gap,  # the truth, for the oracle baseline and tests only
+            "driver": self.driver.config.name,
+            "changes_flagged": self.belief.changes,
             "reward_terms": terms or {},
         }

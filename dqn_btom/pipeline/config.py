@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from dqn_btom import presets
 from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig
 from dqn_btom.dqn.precision import for_training
-from dqn_btom.drivers import load_driver
+from dqn_btom.drivers.population import load_drivers
 from dqn_btom.envs import ACCAConfig, ACCConfig
 from dqn_btom.pipeline.evaluate import SEEDS
 from dqn_btom.pipeline.schema import AGENTS, TASK_KEYS, settable
@@ -95,7 +95,7 @@ def _env_inputs(cfg: DictConfig, choices: dict[str, str]) -> EnvInputs:
     weather, lead = _named("weather", cfg.weather, choices), _named("lead", cfg.lead, choices)
     load_weather(weather)  # validated even where unused (a Gym run), in one line each
     load_lead_profile(lead)
-    driver = load_driver(_named("driver", cfg.driver, choices))
+    driver = load_drivers(_named("driver", cfg.driver, choices))
     world: dict[str, Any] = {"weather": weather, "lead": lead}
     if cfg.camera_size is not None:
         if len(cfg.camera_size) != 2:

@@ -21,6 +21,7 @@ from omegaconf import MISSING
 
 from dqn_btom.dqn import DQNConfig, HeadConfig, NetworkConfig
 from dqn_btom.drivers import DriverConfig
+from dqn_btom.drivers.population import DriverPopulation
 from dqn_btom.envs import ACCAConfig, ACCConfig
 from dqn_btom.world import LeadProfile, Weather
 
@@ -88,7 +89,14 @@ BackboneSchema = _twin(NetworkConfig, "BackboneSchema", frozenset({"head"}))  # 
 HeadSchema = _twin(HeadConfig, "HeadSchema")
 NAME = frozenset({"name"})  # a preset's name is the option chosen
 WeatherSchema = _twin(Weather, "WeatherSchema", NAME)
-DriverSchema = _twin(DriverConfig, "DriverSchema", NAME)
+PopulationSchema = _twin(DriverPopulation, "PopulationSchema", frozenset({"base"}))  # base: the driver's keys
+# a driver option: one driver's keys, or (with ``population``) a population whose base driver they are
+DriverSchema = dataclasses.make_dataclass(
+    "DriverSchema",
+    [("population", typing.Optional[PopulationSchema], field(default=None))],  # noqa: UP045
+    bases=(_twin(DriverConfig, "DriverFields", NAME),),
+)
+DriverSchema.__module__ = __name__
 LeadSchema = _twin(LeadProfile, "LeadSchema", NAME, unset=True)  # only a preset's own keys reach a run key
 # the keys left untyped, and why (the schema test holds the list to this)
 UNTYPED = {"lead.schedule": "(time, speed) pairs: OmegaConf types no tuple of tuples; the builder checks it"}

@@ -159,6 +159,18 @@ def main() -> None:
 
 
 # ------------------------------------------------------------------------------ evaluation
+def load_agent(path: Path, plan: builder.Plan) -> DQNAgent:
+    """The greedy agent of a checkpoint, for the env of ``plan`` (RuntimeError where it does not fit)."""
+    state = checkpoint.load(path, required=("agent",))
+    env = plan.make_env()
+    aux_outputs = int(state["agent"].get("aux_outputs", 0))
+    agent = DQNAgent(
+        env.observation_space, env.action_space, plan.dqn, total_timesteps=1, aux_outputs=aux_outputs
+    )
+    agent.online.load_state_dict(state["agent"]["online"])
+    return agent
+
+
 def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]:
     """Evaluate ``checkpoint=PATH`` on its run's config plus ``overrides``; returns (folder, metrics)."""
     given = task_overrides(overrides)
@@ -172,14 +184,8 @@ def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]
     recorded = yaml.safe_load(saved.read_text())["overrides"]
     mine = [o for o in given if not o.startswith(("checkpoint=", "episodes="))]
     _, plan = builder.compose_plan([*recorded, *mine])
-    state = checkpoint.load(path, required=("agent",))
-    env = plan.make_env()
-    aux_outputs = int(state["agent"].get("aux_outputs", 0))
-    agent = DQNAgent(
-        env.observation_space, env.action_space, plan.dqn, total_timesteps=1, aux_outputs=aux_outputs
-    )
     try:
-        agent.online.load_state_dict(state["agent"]["online"])
+        agent = load_agent(path, plan)
     except RuntimeError:
         raise ValueError(f"checkpoint {path} does not fit the env of its run config with {mine}") from None
     metrics = _evaluate(agent, plan, cfg.episodes, cfg.seed + SEEDS.reevaluation)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from dqn_btom.controllers import FixedGapAssistant
-from dqn_btom.drivers import ACCELERATE, BRAKE, NONE, DriverModel, load_driver
+from dqn_btom.drivers import ACCELERATE, BRAKE, NONE, DriverConfig, DriverModel, load_driver
 from dqn_btom.drivers.belief import BeliefConfig, BeliefFilter, InversePlanner
 from dqn_btom.envs import ACCAEnv
 from dqn_btom.world import load_weather
@@ -207,3 +207,76 @@ def test_a_vanishing_belief_names_the_cause():
         FloatingPointError, match="^the belief vanished: an observation had zero likelihood everywhere$"
     ):
         BeliefFilter().update(np.full(BeliefFilter().grid.shape, -np.inf))
+
+
+# ------------------------------------------------------------------------------ a change of driver
+def _switch_drive(config, first=1.5, second=5.0, checks=400, seed=0):
+    """A synthetic driver at ``first`` s, then (unannounced) one at ``second`` s: releases near their
+    preference after every intervention, quiet checks otherwise, as the Takeover produces them."""
+    rng = np.random.default_rng(seed)
+    model = DriverModel(DriverConfig(preferred_gap=first), load_weather("clear_noon"))
+    belief = BeliefFilter(config)
+    planner = InversePlanner(model, belief)
+    means, flags = [], []
+    for t in range(checks):
+        theta = first if t < checks // 2 else second
+        gap = theta * np.exp(0.3 * rng.standard_normal())
+        action = model.choice_probabilities(gap, theta).argmax()
+        belief.predict()
+        flagged = planner.observe_action(gap, int(action))
+        if action != 0:
+            flagged |= planner.observe_release(theta * np.exp(model.sigma * rng.standard_normal()))
+        means.append(belief.mean)
+        flags.append(flagged)
+    return np.array(means), np.array(flags), belief
+
+
+def _checks_to_follow(means, start=200, target=5.0):
+    """Checks after the change until the belief's mean is within 0.3 s of the new driver's gap."""
+    return int(np.flatnonzero(np.abs(means[start:] - target) < 0.3)[0])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_change_detector_and_forgetting_follow_a_new_driver_sooner_than_the_random_walk(seed):
+    # measured (seeds 0-2): the random walk takes 8-9 checks, each an intervention; both others 0
+    plain, plain_flags, _ = _switch_drive(BeliefConfig(), seed=seed)
+    detected, flags, belief = _switch_drive(BeliefConfig(change_threshold=8.0), seed=seed)
+    forgetful, forgetful_flags, _ = _switch_drive(BeliefConfig(hazard=0.03), seed=seed)
+    assert not plain_flags.any() and not forgetful_flags.any()  # only the detector flags
+    assert not flags[:200].any()  # the steady first driver raises no alarm
+    assert belief.changes == 1 and 200 <= int(np.argmax(flags)) <= 202
+    assert _checks_to_follow(plain) >= 5
+    assert _checks_to_follow(detected) <= 2 and _checks_to_follow(forgetful) <= 2
+
+
+def test_a_steady_driver_is_not_disturbed_by_the_change_aware_beliefs():
+    steady = dict(first=3.0, second=3.0)
+    plain, _, _ = _switch_drive(BeliefConfig(), **steady)
+    for config in (BeliefConfig(change_threshold=8.0), BeliefConfig(hazard=0.03)):
+        means, flags, _ = _switch_drive(config, **steady)
+        assert not flags.any()
+        assert np.abs(means[100:] - plain[100:]).max() < 0.15
+
+
+def test_the_credible_interval_holds_its_mass():
+    belief = BeliefFilter(BeliefConfig(low=1.0, high=3.0, step=0.01))
+    belief.update(-0.5 * ((belief.grid - 2.0) / 0.1) ** 2)
+    low, high = belief.credible_interval(0.9)
+    assert low == pytest.approx(2.0 - 0.1645, abs=0.02) and high == pytest.approx(2.0 + 0.1645, abs=0.02)
+
+
+@pytest.mark.parametrize(
+    "config",
+    [
+        {"hazard": 1.0},
+        {"hazard": -0.1},
+        {"hazard": float("nan")},
+        {"change_threshold": -1.0},
+        {"change_threshold": float("inf")},
+        {"drift": float("nan")},
+    ],
+)
+def test_bad_change_settings_fail_in_one_line(config):
+    with pytest.raises(ValueError) as error:
+        BeliefConfig(**config)
+    assert "\n" not in str(error.value)

@@ -177,3 +177,13 @@ def test_nan_and_infinities_are_refused_and_a_negative_fails_cleanly_for_every_n
         _build_with(agent, key, -1)
     except (ValueError, TypeError) as error:  # a negative may be legal (accel_min); if not, one line
         assert _one_line(error), str(error)
+
+
+def test_the_driver_schema_holds_a_drivers_keys_and_a_populations_ranges():
+    from dqn_btom.drivers import DriverConfig
+    from dqn_btom.drivers.population import DriverPopulation
+
+    fields = {f.name for f in dataclasses.fields(schema.DriverSchema)}
+    assert fields == {f.name for f in dataclasses.fields(DriverConfig)} - {"name"} | {"population"}
+    ranges = {f.name for f in dataclasses.fields(schema.PopulationSchema)}
+    assert ranges == {f.name for f in dataclasses.fields(DriverPopulation)} - {"base"}

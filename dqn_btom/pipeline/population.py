@@ -1,0 +1,262 @@
+"""``dqn-btom-population``: one assistant for every driver (``make reproduce-population``).
+
+1. ``dqn-btom-train -m agent=acca driver=population``: one ACCA (DQN, pixels + belief) per weather and
+   seed, trained on drivers drawn from the population's training pool (a new driver every
+   ``acca.episodes_per_driver`` episodes);
+2. every held-out driver (none met in training) driven by that assistant, the oracle, belief-greedy and
+   production ACCs' fixed steps; then unannounced changes of driver, with the plain filter, hazard-rate
+   forgetting and the change detector (:mod:`dqn_btom.pipeline.population_eval`);
+3. :mod:`dqn_btom.pipeline.population_report`: the table, two figures and ``summary.json``.
+
+The ACC in the car is the classical one: the learned ACC does not yet serve a driver who wants less than
+about 1.5 s (docs/learned_acc.md, "Hand-backs"), and the population has many.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import subprocess
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+from joblib import Parallel, delayed
+
+from dqn_btom import presets
+from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, OracleAssistant
+from dqn_btom.drivers.belief import BeliefConfig
+from dqn_btom.envs.acca import ACCAEnv
+from dqn_btom.pipeline import config as builder
+from dqn_btom.pipeline import machine, runs
+from dqn_btom.pipeline.cli import one_line
+from dqn_btom.pipeline.evaluate import SEEDS
+from dqn_btom.pipeline.population_eval import Change, change_metrics, drive, drive_metrics
+from dqn_btom.pipeline.progress import GridProgress, stage_of
+from dqn_btom.pipeline.reproduce import _run_sweep
+
+RUN = "{weather}-seed{seed}"
+TRACE = ("conservative", "aggressive")  # the drive the trace figure shows: who drives, who takes over
+
+
+@dataclass(frozen=True)
+class PopulationGrid:
+    """What ``make reproduce-population`` runs: ``experiments/population.yaml``."""
+
+    name: str = "population"
+    experiment: str = "paper"
+    seeds: tuple[int, ...] = (0, 1, 2)
+    weathers: tuple[str, ...] = ("clear_noon", "wet_sunset")
+    episodes: int = 400  # the assistant's training episodes (of 15 intervals)
+    eval_episodes: int = 10  # per held-out driver: 150 intervals, 25 minutes of driving
+    change_after: int = 45  # intervals before the second driver takes over
+    change_episodes: int = 6  # the change drive: 90 intervals
+    fixed_steps: tuple[float, ...] = (1.1, 1.25, 1.35, 1.45, 1.5, 1.75, 1.8, 2.1, 2.25, 2.8)
+    beliefs: dict[str, dict[str, float]] = field(default_factory=dict)  # name -> BeliefConfig keys
+    overrides: tuple[str, ...] = ()  # every run and evaluation
+    jobs: int = 2
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        if not self.seeds or not self.weathers or not self.fixed_steps:
+            raise ValueError("population grid: seeds, weathers and fixed_steps must not be empty")
+        for key in ("episodes", "eval_episodes", "change_after", "change_episodes", "jobs", "threads"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"population grid: {key} must be >= 1, got {getattr(self, key)}")
+        if self.change_after >= self.change_episodes * 15:
+            raise ValueError("population grid: change_after must come before the change drive ends")
+        for name, keys in self.beliefs.items():
+            presets.build(BeliefConfig, keys, f"population grid: beliefs.{name}")
+
+    @classmethod
+    def load(cls, path: str | Path) -> PopulationGrid:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"grid file {path} not found (the population's is experiments/population.yaml)")
+        try:
+            data = yaml.safe_load(path.read_text()) or {}
+        except yaml.YAMLError as error:
+            raise ValueError(f"grid file {path} is not valid YAML: {' '.join(str(error).split())}") from None
+        if not isinstance(data, dict):
+            raise ValueError(f"grid file {path} must be a mapping of keys")
+        data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return presets.build(cls, data, "population grid")
+
+    def run_overrides(self, weather: str, seed: int) -> list[str]:
+        return [
+            "agent=acca",
+            "driver=population",
+            f"experiment={self.experiment}",
+            f"experiment.episodes={self.episodes}",
+            f"weather={weather}",
+            f"seed={seed}",
+            "agent.use_belief=true",
+            *self.overrides,
+        ]
+
+
+def train_command(grid: PopulationGrid, root: Path, force: bool) -> list[str]:
+    """The one training sweep, as ``dqn-btom-train`` arguments."""
+    base = [o for o in grid.run_overrides("W", 0) if not o.startswith(("weather=", "seed="))]
+    return [
+        "-m",
+        *base,
+        f"weather={','.join(grid.weathers)}",
+        f"seed={','.join(str(s) for s in grid.seeds)}",
+        f"threads={grid.threads}",
+        "progress=false",
+        f"reuse={str(not force).lower()}",
+        "hydra/launcher=local",
+        f"hydra.launcher.n_jobs={grid.jobs}",
+        f"hydra.sweep.dir={root / 'acca'}",
+        "hydra.sweep.subdir=" + RUN.format(weather="${hydra:runtime.choices.weather}", seed="${seed}"),
+    ]
+
+
+# ------------------------------------------------------------------------------ evaluation
+def evaluate_cell(grid: PopulationGrid, root: Path, weather: str, seed: int, threads: int) -> dict[str, Any]:
+    """Every held-out driver in one weather, for the assistant of one seed and the baselines."""
+    import torch
+
+    from dqn_btom.pipeline.train import load_agent
+
+    torch.set_num_threads(threads)
+    _, plan = builder.compose_plan(grid.run_overrides(weather, seed))
+    config = plan.env_config
+    floor, ceiling, step = config.gap_floor, config.gap_max, config.gap_step
+    agent = load_agent(
+        root / "acca" / RUN.format(weather=weather, seed=seed) / "checkpoints" / "best.pt", plan
+    )
+    assistants = {
+        "oracle": OracleAssistant(floor, ceiling, step).act,
+        "belief_greedy": BeliefGreedyAssistant(floor, ceiling, step).act,
+        "dqn_belief": lambda obs, _info: agent.act(obs, eval_mode=True),
+    }
+    held = config.driver.held_out_drivers()
+    start = seed + SEEDS.metrics
+
+    def metrics(env: ACCAEnv, act: Any, index: int) -> dict[str, Any]:
+        records = drive(env, act, held[index], grid.eval_episodes, start + index)
+        return {"driver": held[index].name, **drive_metrics(records, config.interval, floor, ceiling)}
+
+    env = ACCAEnv(config)
+    out: dict[str, Any] = {"weather": weather, "seed": seed, "drivers": _describe(env, held)}
+    out["steady"] = {
+        name: [metrics(env, act, i) for i in range(len(held))] for name, act in assistants.items()
+    }
+    keep = FixedGapAssistant().act
+    for gap in grid.fixed_steps:  # a production ACC's step: set once, never changed
+        fixed = ACCAEnv(replace(config, initial_set_gap=min(max(gap, floor), ceiling)))
+        out["steady"][f"fixed_{gap:g}"] = [metrics(fixed, keep, i) for i in range(len(held))]
+
+    variants = {
+        name: ACCAEnv(replace(config, belief=BeliefConfig(**keys))) for name, keys in grid.beliefs.items()
+    }
+    greedy = assistants["belief_greedy"]
+    for name, variant in variants.items():
+        out["steady"][f"belief_greedy:{name}"] = [metrics(variant, greedy, i) for i in range(len(held))]
+    drives = {
+        **{f"belief_greedy:{n}": (v, greedy) for n, v in variants.items()},
+        "oracle": (env, assistants["oracle"]),  # told of the change at once: the action set's ceiling
+        "dqn_belief": (env, assistants["dqn_belief"]),
+    }
+    out["changes"] = {
+        name: _change_drives(grid, held, e, act, start + 1000) for name, (e, act) in drives.items()
+    }
+    if seed == grid.seeds[0]:
+        first, second = (next(d for d in held if d.name == n) for n in TRACE)
+        change = Change(second, grid.change_after)
+        trace = drive(env, assistants["dqn_belief"], first, grid.change_episodes, start + 5000, change)
+        out["trace"] = {"driver": TRACE[0], "then": TRACE[1], "after": grid.change_after, "records": trace}
+    return runs.finite(out)
+
+
+def _change_drives(
+    grid: PopulationGrid, held: Sequence[Any], env: ACCAEnv, act: Any, seed: int
+) -> list[dict[str, Any]]:
+    """Each held-out driver, then (unannounced) the one half the range of preferred gaps away."""
+    by_gap = sorted(range(len(held)), key=lambda i: env.driver_preference(held[i]))
+    rows = []
+    for k, first in enumerate(by_gap):
+        second = by_gap[(k + len(by_gap) // 2) % len(by_gap)]
+        change = Change(held[second], grid.change_after)
+        records = drive(env, act, held[first], grid.change_episodes, seed + first, change)
+        row = change_metrics(records, grid.change_after, env.config.gap_floor, env.config.gap_max)
+        rows.append({"driver": held[first].name, "then": held[second].name, **row})
+    return rows
+
+
+def _describe(env: ACCAEnv, drivers: Sequence[Any]) -> list[dict[str, Any]]:
+    """Each held-out driver's parameters and preferred gap in this weather."""
+    return [{**asdict(d), "preferred_here": env.driver_preference(d)} for d in drivers]
+
+
+# ------------------------------------------------------------------------------ the pipeline
+def reproduce_population(grid: PopulationGrid, runs_root: Path, results: Path, force: bool) -> dict[str, Any]:
+    from dqn_btom.pipeline import population_report
+
+    root = (runs_root / grid.name).resolve()
+    started = time.perf_counter()
+    args = train_command(grid, root, force)
+    command = "dqn-btom-train " + shlex.join(args)
+    progress = GridProgress([stage_of(args)])
+    print(f"{progress.total} runs, {grid.jobs} at a time\n$ {command}", flush=True)
+    _run_sweep(args, lambda line: progress.run_ended(0, line))
+    cells = [(w, s) for w in grid.weathers for s in grid.seeds]
+    print(f"\nevaluating {len(cells)} assistants on the held-out drivers, with the baselines", flush=True)
+    results_cells = Parallel(n_jobs=grid.jobs)(
+        delayed(evaluate_cell)(grid, root, w, s, grid.threads) for w, s in cells
+    )
+    wall = time.perf_counter() - started
+    meta = {
+        "grid": asdict(grid),
+        "runs": str(root),
+        "commands": [command],
+        "wall_time_s": wall,
+        "machine": machine.describe(),
+        "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    (root / "cells.json").write_text(json.dumps({"meta": meta, "cells": results_cells}))
+    summary = population_report.write(meta, results_cells, results)
+    print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min)", flush=True)
+    print("\n".join(population_report.headline(summary)), flush=True)
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="dqn-btom-population", description=__doc__.splitlines()[0])
+    parser.add_argument("--grid", default="experiments/population.yaml", help="the grid YAML file")
+    parser.add_argument("--runs", default="runs/reproduce", help="where the run folders go")
+    parser.add_argument("--results", default="results/population", help="where the table and figures go")
+    parser.add_argument("--force", action="store_true", help="retrain every run")
+    parser.add_argument("--report-only", action="store_true", help="rewrite the results from the last cells")
+    args = parser.parse_args(argv)
+    try:
+        grid = PopulationGrid.load(args.grid)
+        for weather in grid.weathers:  # every override checked before anything runs
+            builder.compose_plan(grid.run_overrides(weather, grid.seeds[0]))
+    except (ValueError, TypeError) as error:
+        parser.exit(2, f"dqn-btom-population: error: {one_line(error)}\n")
+    if args.report_only:
+        from dqn_btom.pipeline import population_report
+
+        cells = Path(args.runs) / grid.name / "cells.json"
+        if not cells.is_file():
+            parser.exit(
+                2, f"dqn-btom-population: error: {cells} not found: run without --report-only first\n"
+            )
+        saved = json.loads(cells.read_text())
+        population_report.write(saved["meta"], saved["cells"], Path(args.results))
+        return
+    try:
+        reproduce_population(grid, Path(args.runs), Path(args.results), force=args.force)
+    except subprocess.CalledProcessError as error:
+        parser.exit(1, f"dqn-btom-population: training failed (exit {error.returncode}); rerun to resume\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,24 @@
+# One assistant for every driver (issue 13), run by `make reproduce-population`
+# (dqn-btom-population --grid experiments/population.yaml): one ACCA per weather and seed trained on the
+# population (dqn_btom/conf/driver/population.yaml), evaluated on its 24 held-out drivers.
+name: population
+experiment: paper
+seeds: [0, 1, 2]
+weathers: [clear_noon, wet_sunset]
+episodes: 400        # 6,000 intervals: about 40 drivers, 10 episodes each (600 measured worse: docs/population.md)
+eval_episodes: 10    # per held-out driver: 150 intervals, 25 minutes of driving
+change_after: 45     # the change drive: the second driver takes over after 45 intervals (7.5 min) ...
+change_episodes: 6   # ... of 90
+# production ACCs' fixed steps (Honda 1.1 / 1.5 / 2.1 / 2.8 s, Toyota 1.35 / 1.8 / 2.25, openpilot
+# 1.25 / 1.45 / 1.75); below the 1.2 s floor a step is set at the floor
+fixed_steps: [1.1, 1.25, 1.35, 1.45, 1.5, 1.75, 1.8, 2.1, 2.25, 2.8]
+# the beliefs compared on changes of driver (belief-greedy on each); the assistant itself trains and
+# drives with the change detector (overrides below)
+beliefs:
+  plain: {}
+  hazard: {hazard: 0.03}
+  change_detector: {change_threshold: 12.0}
+overrides: [agent.env.belief.change_threshold=12.0, agent.env.acc.world.camera.height=36,
+            agent.env.acc.world.camera.width=64, agent.env.acc.world.camera.fov_deg=40]
+jobs: 2
+threads: 1
