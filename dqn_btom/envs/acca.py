@@ -191,6 +191,8 @@ class ACCAEnv(gym.Env):
         elif self._training_drivers is not None:
             drawn = self._training_drivers[int(self.np_random.integers(len(self._training_drivers)))]
             self._seat(drawn)
+        else:
+            self._seat(self.config.driver)  # a new run is the configured driver's, whoever drove before
         self.takeover.direction = None
 
     # ------------------------------------------------------------------------------ gym API

@@ -92,3 +92,11 @@ def test_the_population_env_passes_gymnasiums_and_sb3s_checkers(weather):
         warnings.simplefilter("ignore")
         gymnasium_check_env(make(), skip_render_check=True)
         sb3_check_env(make(), warn=False)
+
+
+def test_a_new_run_of_a_preset_env_seats_its_own_driver_again():
+    env = ACCAEnv({"driver": "conservative", "acc": SMALL})
+    env.reset(seed=0, options={"driver": POPULATION.held_out_drivers()[0]})
+    assert env.driver.config.name == "aggressive"
+    env.change_driver("aggressive")
+    assert env.reset(seed=1)[1]["driver"] == "conservative"
