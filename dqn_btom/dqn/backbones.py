@@ -28,7 +28,13 @@ class SeparableConv(nn.Sequential):
 
 
 class EntryBlock(nn.Module):
-    """ReLU-SepConv-ReLU-SepConv-MaxPool/2 with a strided 1x1 shortcut (Xception's entry flow)."""
+    """ReLU-SepConv-ReLU-SepConv-MaxPool/2 with a strided 1x1 shortcut (Xception's entry flow).
+
+    The shortcut takes every second pixel, then a stride-1 1x1 convolution: the same function as a
+    stride-2 1x1 convolution, without oneDNN's strided 1x1 backward-weights kernel, which on channels_last
+    input with fewer input channels than its channel block (8 with AVX2, 16 with AVX-512) writes past
+    its workspace (oneDNN issue 6035): heap corruption, an abort on AMD EPYC.
+    """
 
     def __init__(self, c_in: int, c_out: int) -> None:
         super().__init__()
@@ -39,10 +45,10 @@ class EntryBlock(nn.Module):
             SeparableConv(c_out, c_out),
             nn.MaxPool2d(3, stride=2, padding=1),
         )
-        self.shortcut = nn.Conv2d(c_in, c_out, 1, stride=2)
+        self.shortcut = nn.Conv2d(c_in, c_out, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.body(x) + self.shortcut(x)
+        return self.body(x) + self.shortcut(x[:, :, ::2, ::2])
 
 
 class MiddleBlock(nn.Module):

@@ -81,3 +81,23 @@ def test_bad_networks_fail_before_any_work():
         QNetwork(tiny, 2, NetworkConfig(backbone="nature"))
     with pytest.raises(ValueError, match="backbone 'mlp' takes vector observations"):
         QNetwork(IMAGE, 2, NetworkConfig(backbone="mlp"))
+
+
+@pytest.mark.parametrize("channels", [3, 4, 16])
+def test_the_entry_shortcut_is_a_stride_2_pointwise_conv_and_trains_in_channels_last(channels):
+    # fewer input channels than oneDNN's channel block once corrupted the heap here (a strided 1x1
+    # convolution's backward on channels_last input): same values and weight gradients as the reference
+    from dqn_btom.dqn.backbones import EntryBlock
+
+    torch.manual_seed(0)
+    block = EntryBlock(channels, 8).to(memory_format=torch.channels_last)
+    x = torch.randn(4, channels, 9, 16).contiguous(memory_format=torch.channels_last)
+    for _ in range(20):  # repeated: the corruption did not always show on the first call
+        block.zero_grad()
+        block.shortcut(x[:, :, ::2, ::2]).square().sum().backward()
+    weight = block.shortcut.weight.detach().contiguous().requires_grad_(True)
+    reference = torch.nn.functional.conv2d(x.contiguous(), weight, block.shortcut.bias.detach(), stride=2)
+    reference.square().sum().backward()
+    assert torch.allclose(block.shortcut(x[:, :, ::2, ::2]), reference, atol=1e-5)
+    assert torch.allclose(block.shortcut.weight.grad, weight.grad, atol=1e-4)
+    assert block(x).shape == (4, 8, 5, 8)
