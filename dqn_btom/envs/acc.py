@@ -28,6 +28,9 @@ class ACCConfig:
     time_limit: float = 30.0
     set_gap: float | None = None
     set_gap_range: tuple[float, float] = (1.2, 7.0)
+    # the share of episodes set to the range's floor rather than drawn from it: the setting an assistant
+    # uses most, since every driver who wants a closer gap ends there and hands back just below it
+    floor_share: float = 0.0
     initial_gap_range: tuple[float, float] | None = None  # None: the lead profile's initial distance
     # with initial_gap_range: the ego starts this much faster than the lead (m/s, drawn uniformly), as
     # when a driver hands back while still closing in; None: at the lead's speed
@@ -64,6 +67,8 @@ class ACCConfig:
         low, high = self.set_gap_range
         if not 0 < low <= high:
             raise ValueError(f"acc.set_gap_range must satisfy 0 < low <= high, got {self.set_gap_range}")
+        if not 0 <= self.floor_share <= 1:
+            raise ValueError(f"acc.floor_share must lie in [0, 1], got {self.floor_share}")
         if self.set_gap is not None and self.set_gap <= 0:
             raise ValueError(f"acc.set_gap must be positive, got {self.set_gap}")
         if self.frame_stack < 1:
@@ -166,6 +171,8 @@ class ACCEnv(gym.Env):
             self.change_set_gap(options["set_gap"])
         elif self.config.set_gap is not None:
             self.set_gap = self.config.set_gap
+        elif self.config.floor_share > 0 and self.np_random.random() < self.config.floor_share:
+            self.set_gap = self.config.set_gap_range[0]
         else:
             self.set_gap = float(self.np_random.uniform(*self.config.set_gap_range))
         if len(self._leads) > 1:

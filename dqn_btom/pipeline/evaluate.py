@@ -205,6 +205,7 @@ def lead_safety(
             lead_mix=(),
             lead_start_range=None,
             set_gap=None,
+            floor_share=0.0,  # set gaps drawn from the whole range, however the ACC trained
             initial_gap_range=config.set_gap_range,
             time_limit=duration,
             max_steps=math.ceil(duration / config.decision_period),

@@ -54,6 +54,16 @@ def test_set_gap_is_drawn_per_episode_from_the_range_or_fixed():
     assert env.reset(seed=0, options={"set_gap": 2.5})[0]["set_gap"][0] == 2.5
 
 
+def test_floor_share_sets_that_share_of_episodes_to_the_floor_and_draws_the_rest():
+    env = ACCEnv({"set_gap_range": [1.2, 7.0], "floor_share": 0.3})
+    gaps = np.array([env.reset(seed=s)[0]["set_gap"][0] for s in range(400)])
+    at_floor = np.isclose(gaps, 1.2)
+    assert 0.22 < at_floor.mean() < 0.38  # 120 expected of 400; binomial std 9
+    assert np.all((gaps >= 1.2) & (gaps <= 7.0)) and np.std(gaps[~at_floor]) > 1.4  # uniform: 1.67
+    plain = ACCEnv({"set_gap_range": [1.2, 7.0]})
+    assert not np.isclose([plain.reset(seed=s)[0]["set_gap"][0] for s in range(400)], 1.2).any()
+
+
 def test_initial_gap_range_starts_each_episode_following_at_a_random_gap():
     env = ACCEnv({"initial_gap_range": [2.0, 4.0]})
     starts = [env.reset(seed=s)[1] for s in range(20)]
@@ -133,6 +143,7 @@ def test_truncated_at_the_step_or_time_limit(config, steps):
         ({"decision_period": 0.07}, "multiple of dt"),
         ({"set_gap_range": [3.0, 1.0]}, "set_gap_range"),
         ({"set_gap": -1.0}, "set_gap must be positive"),
+        ({"floor_share": 1.5}, "floor_share must lie in"),
         ({"frame_stack": 0}, "frame_stack"),
         ({"world": {"lead": "warp"}}, "unknown lead 'warp'; valid"),
         ({"world": {"zones": {"red": 3.0}}}, "zone bounds must increase"),
@@ -164,6 +175,7 @@ def test_config_dataclass_and_mapping_agree():
         ({"set_gap": float("nan")}, "set_gap"),
         ({"decision_period": float("inf")}, "decision_period"),
         ({"set_gap_range": (1.2, float("nan"))}, "set_gap_range"),
+        ({"floor_share": float("nan")}, "floor_share"),
         ({"initial_gap_range": (float("-inf"), 3.0)}, "initial_gap_range"),
         ({"accelerations": (-1.0, float("nan"))}, "accelerations"),
     ],

@@ -10,6 +10,8 @@ env:
   set_gap_range: [1.2, 7.0]      # a new set gap every episode, so the ACC learns to follow any of them
   initial_gap_range: [0.8, 7.0]  # each episode starts following at a random gap, some below the 1.2 s floor
                                  # where the assistant's drivers hand back (docs/learned_acc.md)
+  floor_share: 0.5               # half the episodes at the 1.2 s floor, where the aggressive driver lives:
+                                 # the oracle on it 0.24 -> 0.84 (clear), 0.66 -> 0.68 (wet) (docs/learned_acc.md)
   reward:
     scale: 0.01         # eq. (3)'s shape, Q-values of order 1: at scale 1 the Huber loss barely sees the -200
     gap_tracking: 60.0  # +60 per s closer than 2 s to the set gap: outweighs eq. (3)'s pull to the green zone
