@@ -68,9 +68,10 @@ def test_the_trained_acc_holds_two_set_gaps_apart_far_better_than_keeping_its_sp
     keep = set_gap_tracking(plan.env_config, lambda obs, _: hold_speed, gaps, seed=cfg.seed + SEEDS.metrics)
     print("held", [(r["set_gap"], round(r["held"], 2), round(r["error"], 2)) for r in learned["rows"]])
     low, high = learned["rows"]
-    assert high["held"] - low["held"] > 2.0  # it holds them apart, as asked (3 s); measured: 3.2 s
+    assert high["held"] - low["held"] > 2.0  # it holds them apart, as asked (3 s); measured: 2.4 s
     for mine, baseline in zip(learned["rows"], keep["rows"], strict=True):
-        # keeping its speed stays where it started, 1 s off; measured: 0.17 s and 0.37 s against 1.0 s
+        # keeping its speed stays where it started, 1 s off; measured (AMD EPYC, with the policy
+        # average): 0.46 s and 0.11 s against 1.0 s (without it, on an Intel Xeon: 0.17 s and 0.37 s)
         assert mine["error"] < 0.5 * baseline["error"] and not mine["collision"]
 
 

@@ -38,6 +38,12 @@ class DQNConfig:
     ``info["aux_targets"]`` to the TD loss. ``relabel_fraction`` > 0 replays that share of each batch
     under goals drawn from the goal's range, the reward recomputed by the env's ``reward_for_goal``
     (for envs whose ``goal_key`` entry changes the reward only).
+
+    ``policy_ema`` > 0 keeps an exponential moving average of the online weights (that fraction of the
+    online net averaged in after every update) and acts greedily with it: evaluation, ``best.pt`` and a
+    deployed checkpoint use the average, exploration and learning the online net. With a learning rate
+    high enough to learn in few updates the greedy policy of one update differs from the next one's;
+    the average is the policy of the last ~1 / ``policy_ema`` updates (Polyak averaging of the iterates).
     """
 
     gamma: float = 0.99
@@ -61,6 +67,7 @@ class DQNConfig:
     aux_weight: float = 0.0
     relabel_fraction: float = 0.0
     relabel_future: float = 0.0
+    policy_ema: float = 0.0
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
@@ -89,7 +96,7 @@ class DQNConfig:
             raise ValueError("dqn.huber_delta and dqn.max_grad_norm must be positive")
         if not (math.isfinite(self.aux_weight) and self.aux_weight >= 0):
             raise ValueError(f"dqn.aux_weight must be a finite number >= 0, got {self.aux_weight}")
-        for key in ("relabel_fraction", "relabel_future"):
+        for key in ("relabel_fraction", "relabel_future", "policy_ema"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise ValueError(f"dqn.{key} must lie in [0, 1], got {getattr(self, key)}")
         if self.precision not in PRECISIONS:
@@ -124,6 +131,8 @@ class DQNAgent:
         self.aux_outputs = aux_outputs if config.aux_weight > 0 else 0
         self.online = QNetwork(observation_space, self.n_actions, config.network, self.aux_outputs)
         self.target = copy.deepcopy(self.online).requires_grad_(False)
+        # the greedy policy's weights: the online net's, or their moving average (policy_ema)
+        self.average = copy.deepcopy(self.online).requires_grad_(False) if config.policy_ema > 0 else None
         # fused: one kernel for the whole update on CPU, measurably faster than the per-tensor loop
         self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.learning_rate, fused=True)
         self.rng = np.random.default_rng(seed)
@@ -131,6 +140,11 @@ class DQNAgent:
         self.steps = 0  # exploratory act() calls, i.e. env steps taken while learning
         self.updates = 0
         self._bfloat16 = resolve(config.precision) == "bfloat16"  # auto: what this CPU runs natively
+
+    @property
+    def greedy(self) -> QNetwork:
+        """The network greedy actions come from: the moving average where ``policy_ema`` > 0."""
+        return self.online if self.average is None else self.average
 
     def _autocast(self) -> torch.autocast:
         return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self._bfloat16)
@@ -148,20 +162,21 @@ class DQNAgent:
             self.steps += 1
             if self.rng.random() < epsilon:
                 return int(self.rng.integers(self.n_actions))
+        net = self.greedy if eval_mode else self.online
         with torch.inference_mode(), self._autocast():
-            q = self.online(self._tensors(obs, batched=False))
+            q = net(self._tensors(obs, batched=False))
         return int(q.argmax(dim=1).item())
 
     def perceive(self, obs: Observation) -> tuple[np.ndarray, np.ndarray | None]:
         """Q(obs, .) and the auxiliary head's prediction (None without one) for one observation."""
         with torch.inference_mode(), self._autocast():
-            q, aux = self.online.forward_with_aux(self._tensors(obs, batched=False))
+            q, aux = self.greedy.forward_with_aux(self._tensors(obs, batched=False))
         return q[0].float().numpy(), None if aux is None else aux[0].float().numpy()
 
     def q_values(self, obs: Observation) -> np.ndarray:
         """Q(obs, .) for a batch of observations, as numpy."""
         with torch.inference_mode(), self._autocast():
-            return self.online(self._tensors(obs, batched=True)).float().numpy()
+            return self.greedy(self._tensors(obs, batched=True)).float().numpy()
 
     def update(self, batch: Batch) -> dict[str, float]:
         """One gradient step on the TD error of eq. (2), then the target network's update."""
@@ -212,6 +227,10 @@ class DQNAgent:
 
     def _update_target(self) -> None:
         c = self.config
+        if self.average is not None:
+            with torch.no_grad():
+                for average, online in zip(self.average.parameters(), self.online.parameters(), strict=True):
+                    average.lerp_(online, c.policy_ema)
         if c.tau < 1.0:
             with torch.no_grad():
                 for target, online in zip(self.target.parameters(), self.online.parameters(), strict=True):
@@ -236,10 +255,18 @@ class DQNAgent:
         return out
 
     # ------------------------------------------------------------------------------ state
+    def load_policy(self, state: Mapping[str, Any]) -> None:
+        """The greedy policy of an agent's ``state_dict`` (a checkpoint's ``agent``), for acting only:
+        the online weights, and their moving average where the checkpoint kept one."""
+        self.online.load_state_dict(state["online"])
+        if self.average is not None:
+            self.average.load_state_dict(state.get("average") or state["online"])
+
     def state_dict(self) -> dict[str, Any]:
         return {
             "online": self.online.state_dict(),
             "target": self.target.state_dict(),
+            "average": None if self.average is None else self.average.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "steps": self.steps,
             "updates": self.updates,
@@ -260,6 +287,8 @@ class DQNAgent:
             )
         self.online.load_state_dict(state["online"])
         self.target.load_state_dict(state["target"])
+        if self.average is not None:
+            self.average.load_state_dict(state["average"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.steps, self.updates = int(state["steps"]), int(state["updates"])
         self.rng.bit_generator.state = state["rng"]

@@ -114,7 +114,7 @@ class LearnedACC:
             aux_outputs=int(state["agent"].get("aux_outputs", 0)),
         )
         try:
-            self.agent.online.load_state_dict(state["agent"]["online"])
+            self.agent.load_policy(state["agent"])
         except RuntimeError as error:
             first = str(error).splitlines()[1].strip() if len(str(error).splitlines()) > 1 else str(error)
             raise ValueError(

@@ -116,7 +116,7 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
     )
     summary = trainer.run(resume=resume)
     best = checkpoint.load(run_dir / "checkpoints" / "best.pt", required=("agent",))
-    trainer.agent.online.load_state_dict(best["agent"]["online"])  # what the ACCA and dqn-btom-eval use
+    trainer.agent.load_policy(best["agent"])  # what the ACCA and dqn-btom-eval use
     metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics)
     metrics.update({"global_step": summary["global_step"], "episodes_trained": summary["episodes"]})
     (run_dir / "metrics.json").write_text(_json(metrics))
@@ -167,7 +167,7 @@ def load_agent(path: Path, plan: builder.Plan) -> DQNAgent:
     agent = DQNAgent(
         env.observation_space, env.action_space, plan.dqn, total_timesteps=1, aux_outputs=aux_outputs
     )
-    agent.online.load_state_dict(state["agent"]["online"])
+    agent.load_policy(state["agent"])
     return agent
 
 

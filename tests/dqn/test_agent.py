@@ -239,3 +239,48 @@ def test_updates_see_randomly_shifted_images_and_acting_sees_them_as_they_are():
     single = {k: v[0] for k, v in batch.obs.items()}
     assert len({a.act(single, eval_mode=True) for _ in range(5)}) == 1
     np.testing.assert_array_equal(a.q_values(batch.obs), a.q_values(batch.obs))  # no shift when acting
+
+
+def test_the_policy_average_follows_the_online_net_by_policy_ema_and_acts_greedily():
+    weights = lambda net: torch.cat([p.flatten() for p in net.parameters()])  # noqa: E731
+    plain = agent(learning_rate=0.01)
+    assert plain.average is None and plain.greedy is plain.online
+    a = agent(learning_rate=0.01, policy_ema=0.25, exploration_initial=0.0, exploration_final=0.0)
+    before = weights(a.average).clone()
+    a.update(random_batch())
+    torch.testing.assert_close(weights(a.average), 0.75 * before + 0.25 * weights(a.online))
+    for seed in range(1, 40):  # until the average and the online net disagree on some observation
+        a.update(random_batch(seed=seed))
+    obs = np.random.default_rng(1).uniform(-1, 1, (256, 2)).astype(np.float32)
+    with torch.no_grad():
+        online = a.online(torch.from_numpy(obs)).argmax(1).numpy()
+        average = a.average(torch.from_numpy(obs)).argmax(1).numpy()
+    differ = np.flatnonzero(online != average)
+    assert len(differ) > 0
+    i = differ[0]
+    assert a.act(obs[i], eval_mode=True) == average[i]  # greedy: the average
+    assert a.act(obs[i]) == online[i]  # exploring (epsilon 0 here): the online net
+    np.testing.assert_array_equal(a.q_values(obs).argmax(1), average)
+
+
+def test_a_checkpoint_restores_the_policy_average_and_an_old_one_without_it_acts_with_its_online_net():
+    a = agent(learning_rate=0.01, policy_ema=0.1)
+    for seed in range(5):
+        a.update(random_batch(seed=seed))
+    restored = agent(learning_rate=0.01, policy_ema=0.1)
+    restored.load_state_dict(a.state_dict())
+    obs = np.random.default_rng(2).uniform(-1, 1, (64, 2)).astype(np.float32)
+    np.testing.assert_array_equal(restored.q_values(obs), a.q_values(obs))
+    acting = agent(policy_ema=0.1)
+    acting.load_policy(a.state_dict())
+    np.testing.assert_array_equal(acting.q_values(obs), a.q_values(obs))
+    old = {**a.state_dict(), "average": None}  # a checkpoint from before policy_ema
+    acting.load_policy(old)
+    with torch.no_grad():
+        np.testing.assert_allclose(acting.q_values(obs), a.online(torch.from_numpy(obs)).numpy(), rtol=1e-6)
+
+
+@pytest.mark.parametrize("value", [-0.1, 1.5, float("nan")])
+def test_policy_ema_outside_0_1_is_refused_in_one_line(value):
+    with pytest.raises(ValueError, match="policy_ema"):
+        DQNConfig(policy_ema=value)

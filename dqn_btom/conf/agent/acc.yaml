@@ -26,6 +26,8 @@ dqn:
   target_update_interval: 200
   exploration_fraction: 0.3
   aux_weight: 1.0      # regress gap, distance, closing speed and gap error from the image (the affordances)
+  policy_ema: 0.01     # act with the average of the online weights over ~100 updates: the oracle on it,
+                       # wet sunset, aggressive 0.68 -> 0.81, conservative 0.80 -> 0.84 (docs/learned_acc.md)
 
 head:                  # the Q head reads the affordances, the speed and the set gap (docs/learned_acc.md)
   depth: 2
