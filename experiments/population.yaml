@@ -18,7 +18,7 @@ beliefs:
   plain: {}
   hazard: {hazard: 0.03}
   change_detector: {change_threshold: 12.0}
-overrides: [agent.env.belief.change_threshold=12.0, agent.env.acc.world.camera.height=36,
+overrides: [agent.env.belief.change_threshold=12.0, agent.dqn.policy_ema=0.01, agent.env.acc.world.camera.height=36,
             agent.env.acc.world.camera.width=64, agent.env.acc.world.camera.fov_deg=40]
 jobs: 2
 threads: 1
