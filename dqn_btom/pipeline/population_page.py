@@ -25,10 +25,11 @@ INTRO = """One ACCA per weather and seed (DQN, pixels + belief with the change d
 drivers drawn from the population (`dqn_btom/conf/driver/population.yaml`), evaluated on 24 held-out
 drivers it never met, 25 minutes of driving each from the 5 s initial set gap and a uniform belief.
 **The ACC in the car is the classical one**: this grid has not been run on the learned ACC (how that
-one serves the two paper drivers is in `results/README.md`). Success: the share of 10 s intervals without an intervention, mean ± std over seeds of
-the held-out mean. Settled: from the first interval on which the set gap stays within the driver's
-tolerance of the legal gap nearest their preference; the belief settled: the same for the belief's
-mean (what the mental model needs, whatever the action set allows)."""
+one serves the two paper drivers is in `results/README.md`). Success: the share of 10 s intervals
+without an intervention, mean ± std over seeds of the held-out mean. Settled: from the first
+interval on which the set gap stays within the driver's tolerance of the legal gap nearest their
+preference; the belief settled: the same for the belief's mean (what the mental model needs,
+whatever the action set allows)."""
 
 CEILING = """The oracle's row is the ceiling the action set allows: the set gap moves 0.2 s per 10 s
 interval, so a driver far from the initial 5 s intervenes for minutes whoever knows their preference."""
