@@ -18,7 +18,10 @@ beliefs:
   plain: {}
   hazard: {hazard: 0.03}
   change_detector: {change_threshold: 12.0}
-overrides: [agent.env.belief.change_threshold=12.0, agent.dqn.policy_ema=0.01, agent.env.acc.world.camera.height=36,
-            agent.env.acc.world.camera.width=64, agent.env.acc.world.camera.fov_deg=40]
+# the assistant acts with the moving average of its weights: 94.1 -> 94.7% clear, 85.7 -> 88.4% wet
+# (docs/population.md)
+overrides: [agent.env.belief.change_threshold=12.0, agent.dqn.policy_ema=0.01,
+            agent.env.acc.world.camera.height=36, agent.env.acc.world.camera.width=64,
+            agent.env.acc.world.camera.fov_deg=40]
 jobs: 2
 threads: 1

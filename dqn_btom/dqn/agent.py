@@ -226,15 +226,13 @@ class DQNAgent:
         return next_q.gather(1, online(inputs).argmax(dim=1, keepdim=True)).squeeze(1)
 
     def _update_target(self) -> None:
+        """The online net's copies after an update: the policy average, and the target net (averaged
+        in with ``tau`` < 1, else copied every ``target_update_interval`` updates)."""
         c = self.config
         if self.average is not None:
-            with torch.no_grad():
-                for average, online in zip(self.average.parameters(), self.online.parameters(), strict=True):
-                    average.lerp_(online, c.policy_ema)
+            average_into(self.average, self.online, c.policy_ema)
         if c.tau < 1.0:
-            with torch.no_grad():
-                for target, online in zip(self.target.parameters(), self.online.parameters(), strict=True):
-                    target.lerp_(online, c.tau)
+            average_into(self.target, self.online, c.tau)
         elif self.updates % c.target_update_interval == 0:
             self.target.load_state_dict(self.online.state_dict())
 
@@ -278,10 +276,10 @@ class DQNAgent:
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        if state["config"] != asdict(self.config):
-            changed = sorted(
-                k for k in asdict(self.config) if state["config"].get(k) != asdict(self.config)[k]
-            )
+        # keys added to DQNConfig since the checkpoint was written: their defaults, as they then acted
+        saved = {**asdict(DQNConfig()), **state["config"]}
+        if saved != asdict(self.config):
+            changed = sorted(k for k in asdict(self.config) if saved.get(k) != asdict(self.config)[k])
             raise ValueError(
                 f"checkpoint was made with a different DQN config (differs in: {', '.join(changed)})"
             )
@@ -293,6 +291,14 @@ class DQNAgent:
         self.steps, self.updates = int(state["steps"]), int(state["updates"])
         self.rng.bit_generator.state = state["rng"]
         self.augment_generator.set_state(state["augment_rng"])
+
+
+def average_into(average: torch.nn.Module, source: torch.nn.Module, fraction: float) -> None:
+    """Polyak averaging: ``average`` <- (1 - fraction) * ``average`` + fraction * ``source``, per
+    parameter (two networks of one architecture)."""
+    with torch.no_grad():
+        for mine, theirs in zip(average.parameters(), source.parameters(), strict=True):
+            mine.lerp_(theirs, fraction)
 
 
 def auxiliary_loss(prediction: torch.Tensor, batch: Batch) -> torch.Tensor:

@@ -284,3 +284,17 @@ def test_a_checkpoint_restores_the_policy_average_and_an_old_one_without_it_acts
 def test_policy_ema_outside_0_1_is_refused_in_one_line(value):
     with pytest.raises(ValueError, match="policy_ema"):
         DQNConfig(policy_ema=value)
+
+
+def test_a_checkpoint_written_before_a_config_key_existed_resumes_with_its_default():
+    a = agent(learning_rate=0.01)
+    a.update(random_batch())
+    old = a.state_dict()
+    old["config"] = {k: v for k, v in old["config"].items() if k != "policy_ema"}  # before policy_ema
+    del old["average"]
+    resumed = agent(learning_rate=0.01)
+    resumed.load_state_dict(old)
+    obs = np.random.default_rng(3).uniform(-1, 1, (16, 2)).astype(np.float32)
+    np.testing.assert_array_equal(resumed.q_values(obs), a.q_values(obs))
+    with pytest.raises(ValueError, match="policy_ema"):  # a run that now asks for an average differs
+        agent(learning_rate=0.01, policy_ema=0.1).load_state_dict(old)
