@@ -44,6 +44,12 @@ class DQNConfig:
     deployed checkpoint use the average, exploration and learning the online net. With a learning rate
     high enough to learn in few updates the greedy policy of one update differs from the next one's;
     the average is the policy of the last ~1 / ``policy_ema`` updates (Polyak averaging of the iterates).
+
+    ``action_gap`` = alpha > 0 learns with Bellemare et al. (2016)'s advantage-learning operator: the TD
+    target less alpha * (max_b Q'(s, b) - Q'(s, a)), by the target net. It widens the gap between the
+    best action's value and the others', so that an approximation error no longer reorders actions of
+    nearly equal value (the learned ACC's greedy action at its set gap, docs/learned_acc.md); the greedy
+    policy it converges to is the optimal one.
     """
 
     gamma: float = 0.99
@@ -68,6 +74,7 @@ class DQNConfig:
     relabel_fraction: float = 0.0
     relabel_future: float = 0.0
     policy_ema: float = 0.0
+    action_gap: float = 0.0
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
@@ -99,6 +106,8 @@ class DQNConfig:
         for key in ("relabel_fraction", "relabel_future", "policy_ema"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise ValueError(f"dqn.{key} must lie in [0, 1], got {getattr(self, key)}")
+        if not 0.0 <= self.action_gap < 1.0:  # alpha = 1 would leave the greedy values unanchored
+            raise ValueError(f"dqn.action_gap must lie in [0, 1), got {self.action_gap}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"dqn.precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
 
@@ -191,8 +200,10 @@ class DQNAgent:
             next_value = self._next_value(next_obs)
             td_target = reward + discount * not_done * next_value  # eq. (2): r + gamma max_a Q'(s', a)
         with self._autocast():
-            q_all, aux = self.online.forward_with_aux(obs)
-            q = q_all.float().gather(1, action[:, None]).squeeze(1)
+            inputs, aux = self.online.head_inputs(obs)
+            q = self.online.head(inputs).float().gather(1, action[:, None]).squeeze(1)
+        if c.action_gap > 0:  # advantage learning: minus alpha (V'(s) - Q'(s, a))
+            td_target = td_target - c.action_gap * self._action_gap(obs, inputs, action)
         loss = td_loss = F.huber_loss(q, td_target, delta=c.huber_delta)
         metrics = {}
         if aux is not None:  # auxiliary regression from the same image features
@@ -224,6 +235,16 @@ class DQNAgent:
         if not self.config.double_dqn:
             return next_q.max(dim=1).values
         return next_q.gather(1, online(inputs).argmax(dim=1, keepdim=True)).squeeze(1)
+
+    def _action_gap(self, obs: Any, inputs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """max_b Q'(s, b) - Q'(s, a) by the target net; from the online pass's affordances where the
+        heads read only those (no second perception pass)."""
+        with torch.no_grad(), self._autocast():
+            if self.online.head_reads_affordances_only:
+                values = self.target.head(inputs.detach()).float()
+            else:
+                values = self.target(obs).float()
+        return values.max(dim=1).values - values.gather(1, action[:, None]).squeeze(1)
 
     def _update_target(self) -> None:
         """The online net's copies after an update: the policy average, and the target net (averaged

@@ -32,6 +32,11 @@ class ACCConfig:
     # uses most, since every driver who wants a closer gap ends there and hands back just below it
     floor_share: float = 0.0
     initial_gap_range: tuple[float, float] | None = None  # None: the lead profile's initial distance
+    # with initial_gap_range: the share of episodes that start instead within ``near_set_gap`` s of the
+    # set gap, at the lead's speed: steady following at the set gap, where an assistant's ACC drives
+    # nearly all the time and where a 15 s episode from a random gap seldom arrives
+    near_set_share: float = 0.0
+    near_set_gap: float = 0.3
     # with initial_gap_range: the ego starts this much faster than the lead (m/s, drawn uniformly), as
     # when a driver hands back while still closing in; None: at the lead's speed
     initial_closing_range: tuple[float, float] | None = None
@@ -67,8 +72,11 @@ class ACCConfig:
         low, high = self.set_gap_range
         if not 0 < low <= high:
             raise ValueError(f"acc.set_gap_range must satisfy 0 < low <= high, got {self.set_gap_range}")
-        if not 0 <= self.floor_share <= 1:
-            raise ValueError(f"acc.floor_share must lie in [0, 1], got {self.floor_share}")
+        for key in ("floor_share", "near_set_share"):
+            if not 0 <= getattr(self, key) <= 1:
+                raise ValueError(f"acc.{key} must lie in [0, 1], got {getattr(self, key)}")
+        if self.near_set_gap < 0:
+            raise ValueError(f"acc.near_set_gap must be >= 0, got {self.near_set_gap}")
         if self.set_gap is not None and self.set_gap <= 0:
             raise ValueError(f"acc.set_gap must be positive, got {self.set_gap}")
         if self.frame_stack < 1:
@@ -188,7 +196,11 @@ class ACCEnv(gym.Env):
             # following at a random time gap (at the lead's speed unless closing), not the paper's 15 m
             gap = float(self.np_random.uniform(*self.config.initial_gap_range))
             lead_speed = self.world.lead.target_speed(start)
-            if self.config.initial_closing_range is not None and ego_speed is None:
+            near = self.config.near_set_share > 0 and self.np_random.random() < self.config.near_set_share
+            if near:
+                spread = self.config.near_set_gap
+                gap = max(self.set_gap + float(self.np_random.uniform(-spread, spread)), 0.1)
+            elif self.config.initial_closing_range is not None and ego_speed is None:
                 closing = float(self.np_random.uniform(*self.config.initial_closing_range))
                 ego_speed = min(max(lead_speed + closing, 0.0), self.world.dynamics.max_speed)
             distance = max(gap * (lead_speed if ego_speed is None else ego_speed), 2.0)

@@ -8,8 +8,9 @@
    forgetting and the change detector (:mod:`dqn_btom.pipeline.population_eval`);
 3. :mod:`dqn_btom.pipeline.population_report`: the table, two figures and ``summary.json``.
 
-The ACC in the car is the classical one: the learned ACC does not yet serve a driver who wants less than
-about 1.5 s (docs/learned_acc.md, "Hand-backs"), and the population has many.
+The ACC in the car is the classical one: this grid has not been run on the learned ACC (how that one
+serves the paper's two drivers, the aggressive one's hand-backs below the floor included, is measured by
+``make reproduce``; docs/learned_acc.md).
 """
 
 from __future__ import annotations

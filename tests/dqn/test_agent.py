@@ -106,13 +106,18 @@ def td_targets_by_hand(a: DQNAgent, batch: Batch) -> tuple[torch.Tensor, torch.T
     return double, reward + keep * target_next.max(1).values
 
 
+def perturb_target(a: DQNAgent) -> None:
+    """A target net that disagrees with the online one about the best action."""
+    torch.manual_seed(1)
+    with torch.no_grad():
+        for p in a.target.parameters():
+            p.add_(torch.randn_like(p))
+
+
 @pytest.mark.parametrize("double_dqn", [True, False])
 def test_the_td_loss_is_against_the_double_or_the_vanilla_target_computed_by_hand(double_dqn):
     a = agent(double_dqn=double_dqn, huber_delta=100.0)  # Huber = MSE / 2 here: every error counts
-    torch.manual_seed(1)
-    with torch.no_grad():  # a target net that disagrees with the online one about the best action
-        for p in a.target.parameters():
-            p.add_(torch.randn_like(p))
+    perturb_target(a)
     batch = random_batch()
     q = chosen_q(a, batch)
     double, vanilla = td_targets_by_hand(a, batch)
@@ -298,3 +303,25 @@ def test_a_checkpoint_written_before_a_config_key_existed_resumes_with_its_defau
     np.testing.assert_array_equal(resumed.q_values(obs), a.q_values(obs))
     with pytest.raises(ValueError, match="policy_ema"):  # a run that now asks for an average differs
         agent(learning_rate=0.01, policy_ema=0.1).load_state_dict(old)
+
+
+def test_advantage_learning_lowers_the_target_of_a_non_greedy_action_by_alpha_times_its_gap():
+    a = agent(huber_delta=100.0, action_gap=0.5)
+    perturb_target(a)  # its greedy action differs from some of the actions taken
+    batch = random_batch()
+    q = chosen_q(a, batch)
+    _, vanilla = td_targets_by_hand(a, batch)
+    with torch.no_grad():
+        here = a.target(torch.from_numpy(batch.obs))
+    taken = here[torch.arange(len(q)), torch.from_numpy(batch.action).long()]
+    gap = here.max(1).values - taken
+    assert (gap > 1e-3).sum() >= 10 and (gap == 0).any()  # greedy and non-greedy actions both taken
+    expected = F.huber_loss(q, vanilla - 0.5 * gap, delta=100.0).item()
+    assert expected != pytest.approx(F.huber_loss(q, vanilla, delta=100.0).item(), rel=0.05)
+    assert a.update(batch)["losses/td_loss"] == pytest.approx(expected, rel=1e-5)
+
+
+@pytest.mark.parametrize("value", [-0.1, 1.0, float("nan")])
+def test_action_gap_outside_0_1_is_refused_in_one_line(value):
+    with pytest.raises(ValueError, match="action_gap"):
+        DQNConfig(action_gap=value)

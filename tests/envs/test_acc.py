@@ -73,6 +73,22 @@ def test_initial_gap_range_starts_each_episode_following_at_a_random_gap():
     assert ACCEnv().reset(seed=0)[1]["distance"] == pytest.approx(15.0)  # without it: the paper's 15 m
 
 
+def test_near_set_share_starts_that_share_of_episodes_near_the_set_gap_and_leaves_the_rest_as_drawn():
+    config = {"initial_gap_range": [0.8, 7.0], "initial_closing_range": [0.0, 2.0]}
+    env = ACCEnv({**config, "near_set_share": 0.4, "near_set_gap": 0.3})
+    starts = [env.reset(seed=s)[1] for s in range(400)]
+    steady = np.array([i["ego_speed"] == i["lead_speed"] for i in starts])  # the others close in
+    assert 0.32 < steady.mean() < 0.48  # 160 expected of 400; binomial std 10
+    assert all(abs(i["gap"] - i["set_gap"]) <= 0.3 + 1e-6 for i, s in zip(starts, steady, strict=True) if s)
+    far = [abs(i["gap"] - i["set_gap"]) for i, s in zip(starts, steady, strict=True) if not s]
+    assert np.std(far) > 1.0  # the others: drawn from initial_gap_range, as configured
+    everyone = ACCEnv({**config, "near_set_share": 1.0, "near_set_gap": 0.1})
+    assert all(abs(everyone.reset(seed=s)[1]["gap"] - everyone.set_gap) <= 0.1 + 1e-6 for s in range(50))
+    plain, off = ACCEnv(config), ACCEnv({**config, "near_set_share": 0.0})  # 0: the draws of before
+    gaps = [[env.reset(seed=s)[1]["gap"] for s in range(20)] for env in (plain, off)]
+    assert gaps[0] == gaps[1]
+
+
 def test_initial_closing_range_starts_the_ego_faster_or_slower_than_the_lead_at_the_drawn_gap():
     env = ACCEnv({"initial_gap_range": [0.8, 1.0], "initial_closing_range": [-2.0, 2.0]})
     starts = [env.reset(seed=s)[1] for s in range(20)]
@@ -144,6 +160,8 @@ def test_truncated_at_the_step_or_time_limit(config, steps):
         ({"set_gap_range": [3.0, 1.0]}, "set_gap_range"),
         ({"set_gap": -1.0}, "set_gap must be positive"),
         ({"floor_share": 1.5}, "floor_share must lie in"),
+        ({"near_set_share": -0.1}, "near_set_share must lie in"),
+        ({"near_set_gap": -0.3}, "near_set_gap must be >= 0"),
         ({"frame_stack": 0}, "frame_stack"),
         ({"world": {"lead": "warp"}}, "unknown lead 'warp'; valid"),
         ({"world": {"zones": {"red": 3.0}}}, "zone bounds must increase"),
@@ -176,6 +194,8 @@ def test_config_dataclass_and_mapping_agree():
         ({"decision_period": float("inf")}, "decision_period"),
         ({"set_gap_range": (1.2, float("nan"))}, "set_gap_range"),
         ({"floor_share": float("nan")}, "floor_share"),
+        ({"near_set_share": float("nan")}, "near_set_share"),
+        ({"near_set_gap": float("inf")}, "near_set_gap"),
         ({"initial_gap_range": (float("-inf"), 3.0)}, "initial_gap_range"),
         ({"accelerations": (-1.0, float("nan"))}, "accelerations"),
     ],

@@ -12,6 +12,9 @@ env:
                                  # where the assistant's drivers hand back (docs/learned_acc.md)
   floor_share: 0.5               # half the episodes at the 1.2 s floor, where the aggressive driver lives:
                                  # the oracle on it 0.24 -> 0.84 (clear), 0.66 -> 0.68 (wet) (docs/learned_acc.md)
+  near_set_share: 0.5            # half start within 0.3 s of the set gap: steady following, where the
+                                 # assistant's ACC drives; the oracle on it, conservative, wet, 0.84 -> 0.94
+                                 # (docs/learned_acc.md, "Steady following")
   reward:
     scale: 0.01         # eq. (3)'s shape, Q-values of order 1: at scale 1 the Huber loss barely sees the -200
     gap_tracking: 60.0  # +60 per s closer than 2 s to the set gap: outweighs eq. (3)'s pull to the green zone
