@@ -23,8 +23,11 @@ def trained(tmp_path, overrides, threads=2):
 # the reduced ACC preset: a narrower backbone, and set gaps drawn from the whole range — agent=acc sets
 # half its episodes to the 1.2 s floor (the assistant's most used setting), which a few thousand env
 # steps cannot spare (measured with it: set 5.4 s held 0.59 s off; return 13.6 against the best
-# constant's 9.4 on seed 1, where half the evaluation episodes sit at the floor)
-REDUCED_ACC = ["backbone.width=16", "agent.env.floor_share=0"]
+# constant's 9.4 on seed 1, where half the evaluation episodes sit at the floor); and every episode from
+# a random start — agent=acc starts half of them within 0.3 s of their set gap, where keeping the speed
+# is already right (measured with it: the best constant's return 17.3 / 11.2 / 15.8 against 5.6 / 7.7 /
+# 7.2 from random starts, the evaluation episodes telling the ACC from a constant no longer)
+REDUCED_ACC = ["backbone.width=16", "agent.env.floor_share=0", "agent.env.near_set_share=0"]
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
