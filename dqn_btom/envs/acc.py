@@ -34,7 +34,7 @@ class ACCConfig:
     initial_gap_range: tuple[float, float] | None = None  # None: the lead profile's initial distance
     # with initial_gap_range: the share of episodes that start instead within ``near_set_gap`` s of the
     # set gap, at the lead's speed: steady following at the set gap, where an assistant's ACC drives
-    # nearly all the time and where a 15 s episode from a random gap seldom arrives
+    # nearly all the time (docs/learned_acc.md, "Steady following")
     near_set_share: float = 0.0
     near_set_gap: float = 0.3
     # with initial_gap_range: the ego starts this much faster than the lead (m/s, drawn uniformly), as

@@ -203,7 +203,15 @@ def write_ablations(
         ],
         ablations,
     )
-    lines += ["", "## The ACC (greedy evaluation: the paper's scenario, set gaps drawn per episode)", ""]
+    lines += [
+        "",
+        "## The ACC (greedy evaluation on episodes drawn as it trained)",
+        "",
+        "Set gaps and starts as in its training (`agent=acc`: half the set gaps at the 1.2 s floor, half the "
+        "episodes starting near the set gap), so these numbers change with the training distribution; the "
+        "tracking protocol (`acc_tracking.md`) compares ACCs.",
+        "",
+    ]
     lines += _markdown(
         [
             ("weather", _field("weather", str)),
