@@ -51,9 +51,10 @@ def test_the_trained_acc_beats_random_and_every_constant_acceleration(tmp_path, 
         f"random {random['mean_return']:.2f}; RMS gap error trained {learned['rms_gap_error']:.2f}, "
         f"best baseline {best_error:.2f}"
     )
-    # measured (seeds 0 / 1 / 2): return 15.4 / 17.3 / 16.6 against the best constant's 5.6 / 7.7 / 7.2
-    # (random 5.3 / 3.4 / 1.7); RMS gap error 1.63 / 0.93 / 0.74 against the best baseline's 3.29 / 2.83
-    # / 2.85; no collision
+    # measured (seeds 0 / 1 / 2, AMD EPYC, with agent=acc's brake_light_share, which draws each frame's
+    # lights from the env's generator and so other evaluation episodes): return 16.4 / 17.0 / 14.8
+    # against the best constant's 10.0 / 8.1 / 8.5 (random 6.9 / 3.2 / 5.4); RMS gap error 0.92 / 0.69 /
+    # 1.04 against the best baseline's 2.37 / 2.34 / 1.91; no collision
     assert learned["mean_return"] > best_return + 5.0
     assert learned["rms_gap_error"] < 0.7 * best_error
     assert learned["collision_rate"] <= 0.1
@@ -74,7 +75,8 @@ def test_the_trained_acc_holds_two_set_gaps_apart_far_better_than_keeping_its_sp
     assert high["held"] - low["held"] > 2.0  # it holds them apart, as asked (3 s); measured: 2.4 s
     for mine, baseline in zip(learned["rows"], keep["rows"], strict=True):
         # keeping its speed stays where it started, 1 s off; measured (AMD EPYC, with the policy
-        # average): 0.46 s and 0.11 s against 1.0 s (without it, on an Intel Xeon: 0.17 s and 0.37 s)
+        # average): 0.46 s and 0.11 s against 1.0 s (without it, on an Intel Xeon: 0.17 s and 0.37 s;
+        # with agent=acc's brake_light_share: 0.34 s and 0.35 s)
         assert mine["error"] < 0.5 * baseline["error"] and not mine["collision"]
 
 

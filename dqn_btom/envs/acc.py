@@ -41,6 +41,11 @@ class ACCConfig:
     # when a driver hands back while still closing in; None: at the lead's speed
     initial_closing_range: tuple[float, float] | None = None
     frame_stack: int = 1
+    # the share of frames rendered with the lead's brake lights lit whether or not it brakes, drawn per
+    # frame: an ACC trained behind a lead that never brakes read a lit lead 0.4-2.3 m farther away, just
+    # as a braking lead closes in (docs/learned_acc.md, "Brake lights"); evaluations render them as the
+    # lead brakes
+    brake_light_share: float = 0.0
     # other lead presets (names or paths): each episode drives behind one drawn uniformly from these and
     # the world's own lead, so an ACC meets braking and stopping leads while it learns
     lead_mix: tuple[str, ...] = ()
@@ -72,7 +77,7 @@ class ACCConfig:
         low, high = self.set_gap_range
         if not 0 < low <= high:
             raise ValueError(f"acc.set_gap_range must satisfy 0 < low <= high, got {self.set_gap_range}")
-        for key in ("floor_share", "near_set_share"):
+        for key in ("floor_share", "near_set_share", "brake_light_share"):
             if not 0 <= getattr(self, key) <= 1:
                 raise ValueError(f"acc.{key} must lie in [0, 1], got {getattr(self, key)}")
         if self.near_set_gap < 0:
@@ -207,7 +212,7 @@ class ACCEnv(gym.Env):
         self.world.reset(ego_speed=ego_speed, initial_distance=distance, start_time=start)
         self._start_time = start
         self._steps = 0
-        frame = self.world.render(self.np_random, out=self._scratch)
+        frame = self._render(self._scratch)
         for k in range(self.config.frame_stack):  # the first frame fills the stack, as replay rebuilds it
             self._frames[..., 3 * k : 3 * k + 3] = frame
         return self.observation(), self._info(None)
@@ -254,10 +259,15 @@ class ACCEnv(gym.Env):
     def capture_frame(self) -> None:
         """Render the newest frame into the stack (in place when there is no stack to shift)."""
         if self.config.frame_stack == 1:
-            self.world.render(self.np_random, out=self._frames)
+            self._render(self._frames)
             return
         self._frames[..., :-3] = self._frames[..., 3:]
-        self._frames[..., -3:] = self.world.render(self.np_random, out=self._scratch)
+        self._frames[..., -3:] = self._render(self._scratch)
+
+    def _render(self, out: np.ndarray) -> np.ndarray:
+        share = self.config.brake_light_share
+        lit = True if share > 0 and self.np_random.random() < share else None
+        return self.world.render(self.np_random, out=out, brake_lights=lit)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode == "rgb_array":

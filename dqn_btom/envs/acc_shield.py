@@ -30,7 +30,10 @@ class ShieldConfig:
     the regressed distance of a lead filling the frame is no measurement, and always too long. Closer
     than ``blind``, or behind a lead slower than ``crawl``, the distance is dead-reckoned, and an ego that
     stopped within ``standstill + resume`` stays stopped (a production stop-and-go ACC, too, waits for
-    the driver to resume)."""
+    the driver to resume). The lead's braking is read as the drop between its mean speeds over the last
+    two periods: the braking itself while it goes on, half of it where the lead began to brake at the
+    last decision; the shield assumes ``onset`` times it (1.5: 2, that worst case, held the ACC back at
+    short gaps in the wet perception's noise; docs/learned_acc.md)."""
 
     enabled: bool = True
     standstill: float = 5.0
@@ -43,6 +46,7 @@ class ShieldConfig:
     crawl: float = 3.0  # m/s: a lead slower than this is one the ego may have to stop behind
     blind: float = 6.5  # m: closer than this (the ACC trained from 0.8 s at 8 m/s) it is dead-reckoned
     reckon: float = 5.0  # s of dead reckoning at most, unless the ego stopped
+    onset: float = 1.5  # the measured braking times this is what the shield assumes
 
     def __post_init__(self) -> None:
         for key in [f.name for f in fields(self) if f.name != "enabled"]:
@@ -152,4 +156,8 @@ class PerceivedDistanceShield:
         lead_decel = max((before - lead_speed) / period, 0.0) if lead_speed > 0 and self._measured else 0.0
         self._previous, self._lead_speed, self._lead_decel = (distance, speed), lead_speed, lead_decel
         self._measured = True
-        return distance, max(lead_speed - lead_decel * period / 2, 0.0), lead_decel  # the mean -> now
+        # a drop between two mean speeds is the braking itself once it goes on, but half of it where the
+        # lead began braking at the last decision (its mean then falls by half the braking): the shield
+        # takes ``onset`` times it, the lead's speed now that much lower
+        assumed = c.onset * lead_decel
+        return distance, max(lead_speed - assumed * period / 2, 0.0), assumed

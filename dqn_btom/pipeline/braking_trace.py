@@ -27,6 +27,7 @@ def drive(best: Path, shielded: bool, seed: int = 0) -> dict[str, list[float]]:
         set_gap=SET_GAP,
         initial_gap_range=(SET_GAP, SET_GAP),
         lead_mix=(),
+        brake_light_share=0.0,
         lead_start_range=None,
         time_limit=DURATION,
         max_steps=round(DURATION / trained.decision_period),

@@ -115,6 +115,7 @@ def set_gap_tracking(
         config,
         set_gap=None,
         lead_mix=(),
+        brake_light_share=0.0,  # the lights as the lead brakes, however the ACC trained
         time_limit=duration,
         max_steps=math.ceil(duration / config.decision_period) + 1,
     )
@@ -206,6 +207,7 @@ def lead_safety(
             lead_start_range=None,
             set_gap=None,
             floor_share=0.0,  # set gaps drawn from the whole range, however the ACC trained
+            brake_light_share=0.0,
             initial_gap_range=config.set_gap_range,
             time_limit=duration,
             max_steps=math.ceil(duration / config.decision_period),

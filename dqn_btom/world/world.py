@@ -132,6 +132,13 @@ class World:
     def lead_braking(self) -> bool:
         return self.lead_accel < -self.config.brake_light_threshold
 
-    def render(self, rng: np.random.Generator | None = None, out: np.ndarray | None = None) -> np.ndarray:
-        """The dashcam frame (RGB uint8, HxWx3) of the current state."""
-        return self.camera.render(self.distance, self.ego_position, self.lead_braking, rng, out)
+    def render(
+        self,
+        rng: np.random.Generator | None = None,
+        out: np.ndarray | None = None,
+        brake_lights: bool | None = None,
+    ) -> np.ndarray:
+        """The dashcam frame (RGB uint8, HxWx3) of the current state; ``brake_lights`` lights or darkens
+        the lead's brake lights whatever it does (None: lit while it brakes)."""
+        lit = self.lead_braking if brake_lights is None else brake_lights
+        return self.camera.render(self.distance, self.ego_position, lit, rng, out)

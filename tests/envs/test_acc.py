@@ -89,6 +89,25 @@ def test_near_set_share_starts_that_share_of_episodes_near_the_set_gap_and_leave
     assert gaps[0] == gaps[1]
 
 
+def test_brake_light_share_lights_that_share_of_frames_behind_a_lead_that_never_brakes():
+    def lit_frames(share: float) -> list[bool]:
+        env = ACCEnv({"brake_light_share": share})  # clear noon: no sensor noise, frames exact
+        env.reset(seed=0)
+        lit = []
+        for _ in range(10):
+            env.reset()
+            for _ in range(20):
+                obs = env.step(HOLD)[0]
+                frames = {on: env.world.render(brake_lights=on) for on in (True, False)}
+                assert not np.array_equal(frames[True], frames[False])
+                assert any(np.array_equal(obs["image"], frame) for frame in frames.values())
+                lit.append(np.array_equal(obs["image"], frames[True]))
+        return lit
+
+    assert 0.4 < np.mean(lit_frames(0.5)) < 0.6  # 100 expected of 200; binomial std 7
+    assert not any(lit_frames(0.0)) and all(lit_frames(1.0))
+
+
 def test_initial_closing_range_starts_the_ego_faster_or_slower_than_the_lead_at_the_drawn_gap():
     env = ACCEnv({"initial_gap_range": [0.8, 1.0], "initial_closing_range": [-2.0, 2.0]})
     starts = [env.reset(seed=s)[1] for s in range(20)]
@@ -162,6 +181,7 @@ def test_truncated_at_the_step_or_time_limit(config, steps):
         ({"floor_share": 1.5}, "floor_share must lie in"),
         ({"near_set_share": -0.1}, "near_set_share must lie in"),
         ({"near_set_gap": -0.3}, "near_set_gap must be >= 0"),
+        ({"brake_light_share": 1.5}, "brake_light_share must lie in"),
         ({"frame_stack": 0}, "frame_stack"),
         ({"world": {"lead": "warp"}}, "unknown lead 'warp'; valid"),
         ({"world": {"zones": {"red": 3.0}}}, "zone bounds must increase"),
@@ -195,6 +215,7 @@ def test_config_dataclass_and_mapping_agree():
         ({"set_gap_range": (1.2, float("nan"))}, "set_gap_range"),
         ({"floor_share": float("nan")}, "floor_share"),
         ({"near_set_share": float("nan")}, "near_set_share"),
+        ({"brake_light_share": float("nan")}, "brake_light_share"),
         ({"near_set_gap": float("inf")}, "near_set_gap"),
         ({"initial_gap_range": (float("-inf"), 3.0)}, "initial_gap_range"),
         ({"accelerations": (-1.0, float("nan"))}, "accelerations"),

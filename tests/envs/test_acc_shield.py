@@ -15,9 +15,16 @@ ACTIONS = ACCConfig().accelerations
 RECKLESS = np.asarray(ACTIONS)  # Q-values that rank the hardest acceleration first, the hardest brake last
 
 
-def drive(lead: str, shield: PerceivedDistanceShield | None, perceive=lambda d: d, set_gap: float = 1.2):
-    """A 30 s drive behind ``lead`` of a policy that always wants to accelerate; the shield sees
-    ``perceive(true distance)``. Returns (collided, final distance, final ego speed)."""
+def drive(
+    lead: str,
+    shield: PerceivedDistanceShield | None,
+    perceive=lambda d: d,
+    set_gap: float = 1.2,
+    q_values: np.ndarray = RECKLESS,
+):
+    """A 30 s drive behind ``lead`` of a policy whose Q-values are ``q_values`` (by default it always
+    wants to accelerate); the shield sees ``perceive(true distance)``. Returns (collided, final distance,
+    final ego speed)."""
     config = ACCConfig(
         world=WorldConfig(lead=lead, camera=CameraConfig(height=16, width=32)),
         set_gap=set_gap,
@@ -31,9 +38,9 @@ def drive(lead: str, shield: PerceivedDistanceShield | None, perceive=lambda d: 
     done = False
     while not done:
         if shield is None:
-            action = int(np.argmax(RECKLESS))
+            action = int(np.argmax(q_values))
         else:
-            action = shield.choose(RECKLESS, perceive(info["distance"]), info["ego_speed"])
+            action = shield.choose(q_values, perceive(info["distance"]), info["ego_speed"])
         _, _, terminated, truncated, info = env.step(action)
         done = terminated or truncated
     return info["collision"], info["distance"], info["ego_speed"]
@@ -59,6 +66,19 @@ def test_a_reckless_policy_collides_alone_and_not_through_the_shield(lead, lead_
 def test_one_decision_late_a_lead_braking_harder_than_assumed_is_not_always_survived():
     # what the lead_safety numbers mean: a 5 m/s^2 stop behind a tailgater, assumed 3 m/s^2, collides
     assert drive("hard_braking", make_shield(lead_brake=3.0))[0] is True
+
+
+@pytest.mark.parametrize("set_gap", [1.0, 1.2, 1.4, 1.6])
+def test_a_lead_that_began_braking_at_the_last_decision_is_braked_for_at_once(set_gap):
+    # follow_leading_vehicle brakes at 3 m/s^2 from 18 s, as a decision is taken: a second later its mean
+    # speed has fallen by half that; read as the braking itself (onset 1) the shield lets an ACC that
+    # holds its speed drive on, and it is too late a second after
+    hold = np.zeros(len(ACTIONS))
+    hold[ACTIONS.index(0.0)] = 1.0
+    default = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig())
+    assert drive("follow_leading_vehicle", default, set_gap=set_gap, q_values=hold)[0] is False
+    late = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig(onset=1.0))
+    assert drive("follow_leading_vehicle", late, set_gap=set_gap, q_values=hold)[0] is True
 
 
 def test_behind_a_stopped_lead_it_stops_near_the_standstill_distance_and_stays():

@@ -97,3 +97,14 @@ def test_lead_safety_counts_collisions_behind_each_braking_lead():
     keep_speed = lead_safety(config, lambda obs, info: config.accelerations.index(0.0), episodes=4, seed=0)
     assert keep_speed["constant"]["collision_rate"] == 0.0
     assert keep_speed["follow_leading_vehicle"]["collision_rate"] == 1.0  # it drives into the stopped lead
+
+
+def test_the_driving_protocols_light_the_brake_lights_only_as_the_lead_brakes():
+    """However the ACC trained (``brake_light_share``): a policy that acts on every pixel drives alike."""
+    by_pixels = lambda obs, info: int(obs["image"].sum()) % 10  # noqa: E731
+    runs = []
+    for share in (0.0, 1.0):
+        config = ACCConfig(brake_light_share=share, initial_gap_range=(1.0, 4.0))
+        tracking = set_gap_tracking(config, by_pixels, set_gaps=(2.0,))
+        runs.append((tracking, lead_safety(config, by_pixels, episodes=2)))
+    assert runs[0] == runs[1]

@@ -50,6 +50,18 @@ def test_brake_lights_follow_the_lead_deceleration():
     assert any(on for t, on in lit if 10.0 <= t <= 12.0)
 
 
+def test_render_may_light_or_darken_the_brake_lights_whatever_the_lead_does():
+    world = World(WorldConfig(lead="hard_braking"))
+    world.reset(ego_speed=12.0, initial_distance=20.0)
+    cruising = {on: world.render(brake_lights=on) for on in (None, True, False)}
+    assert np.array_equal(cruising[None], cruising[False])
+    assert not np.array_equal(cruising[None], cruising[True])
+    world.hold(0.0, round(10.5 / world.dynamics.dt))
+    assert world.lead_braking
+    braking = {on: world.render(brake_lights=on) for on in (None, True, False)}
+    assert np.array_equal(braking[None], braking[True]) and not np.array_equal(braking[None], braking[False])
+
+
 def test_render_reflects_the_distance():
     world = World(WorldConfig(lead="constant"))
     world.reset(initial_distance=8.0)

@@ -15,6 +15,9 @@ env:
   near_set_share: 0.5            # half start within 0.3 s of the set gap: steady following, where the
                                  # assistant's ACC drives; the oracle on it, conservative, wet, 0.84 -> 0.94
                                  # (docs/learned_acc.md, "Steady following")
+  brake_light_share: 0.5         # half the frames show the lead's brake lights lit: trained behind a lead
+                                 # that never brakes, the ACC read a lit lead 0.4-2.3 m too far, just as
+                                 # a braking lead closes in (docs/learned_acc.md, "Brake lights")
   reward:
     scale: 0.01         # eq. (3)'s shape, Q-values of order 1: at scale 1 the Huber loss barely sees the -200
     gap_tracking: 60.0  # +60 per s closer than 2 s to the set gap: outweighs eq. (3)'s pull to the green zone
