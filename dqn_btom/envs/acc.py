@@ -42,9 +42,9 @@ class ACCConfig:
     initial_closing_range: tuple[float, float] | None = None
     frame_stack: int = 1
     # the share of frames rendered with the lead's brake lights lit whether or not it brakes, drawn per
-    # frame: an ACC trained behind a lead that never brakes read a lit lead 0.4-2.3 m farther away, just
-    # as a braking lead closes in (docs/learned_acc.md, "Brake lights"); evaluations render them as the
-    # lead brakes
+    # frame: an ACC trained behind a lead that never brakes read a lit lead about 1 m (up to 2.6 m)
+    # farther away, just as a braking lead closes in (docs/learned_acc.md, "Brake lights and the braking
+    # onset"); the driving protocols render them as the lead brakes (pipeline/evaluate.py)
     brake_light_share: float = 0.0
     # other lead presets (names or paths): each episode drives behind one drawn uniformly from these and
     # the world's own lead, so an ACC meets braking and stopping leads while it learns

@@ -12,6 +12,7 @@ from typing import Any
 from dqn_btom.dqn import checkpoint
 from dqn_btom.envs import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import LearnedACC, ShieldedACC
+from dqn_btom.pipeline.evaluate import protocol_config
 from dqn_btom.pipeline.grid import Grid, acc_dir
 
 LEAD, SET_GAP, DURATION = "follow_leading_vehicle", 1.5, 30.0
@@ -21,14 +22,11 @@ DISTANCE = ACCEnv.AUX_TARGETS.index("distance_50m")  # regressed as distance / 5
 def drive(best: Path, shielded: bool, seed: int = 0) -> dict[str, list[float]]:
     """A 30 s drive at a 1.5 s set gap, starting in steady following at it; one row per decision."""
     trained = ACCConfig.from_mapping(checkpoint.load(best, required=("agent",))["env_config"])
-    config = replace(
+    config = protocol_config(
         trained,
         world=replace(trained.world, lead=LEAD),
         set_gap=SET_GAP,
         initial_gap_range=(SET_GAP, SET_GAP),
-        lead_mix=(),
-        brake_light_share=0.0,
-        lead_start_range=None,
         time_limit=DURATION,
         max_steps=round(DURATION / trained.decision_period),
     )

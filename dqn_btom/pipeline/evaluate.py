@@ -36,6 +36,14 @@ class EvaluationSeeds:
 SEEDS = EvaluationSeeds()
 
 
+def protocol_config(config: ACCConfig, **changes: Any) -> ACCConfig:
+    """A trained ACC's config for a fixed driving protocol, then ``changes``: its training's augmentations
+    off, however it trained — the world's own lead (no ``lead_mix``), from the profile's start at its own
+    speed, and brake lights lit only as the lead brakes."""
+    off = {"lead_mix": (), "lead_start_range": None, "lead_speed_range": None, "brake_light_share": 0.0}
+    return replace(config, **{**off, **changes})
+
+
 def evaluate_policy(env: gym.Env, act: Policy, episodes: int, seed: int) -> dict[str, Any]:
     """Run ``episodes`` episodes (:func:`~dqn_btom.dqn.trainer.rollout`: only the first reset is seeded,
     so the ACCA's set gap and belief persist as in a car that keeps its driver) and compute the env's
@@ -111,11 +119,9 @@ def set_gap_tracking(
     ``duration`` s with the set gap at g. ``held`` is the mean time gap over the ``window`` (s),
     ``error`` the mean |gap - g| there, both averaged over the starts. Gaps are read at each decision.
     """
-    env_config = replace(
+    env_config = protocol_config(
         config,
         set_gap=None,
-        lead_mix=(),
-        brake_light_share=0.0,  # the lights as the lead brakes, however the ACC trained
         time_limit=duration,
         max_steps=math.ceil(duration / config.decision_period) + 1,
     )
@@ -200,14 +206,11 @@ def lead_safety(
     (FollowLeadingVehicle's stop comes at 18 s, the hard braking at 10 s)."""
     out = {}
     for lead in leads:
-        env_config = replace(
+        env_config = protocol_config(
             config,
             world=replace(config.world, lead=lead),
-            lead_mix=(),
-            lead_start_range=None,
             set_gap=None,
             floor_share=0.0,  # set gaps drawn from the whole range, however the ACC trained
-            brake_light_share=0.0,
             initial_gap_range=config.set_gap_range,
             time_limit=duration,
             max_steps=math.ceil(duration / config.decision_period),

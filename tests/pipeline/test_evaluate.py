@@ -99,12 +99,14 @@ def test_lead_safety_counts_collisions_behind_each_braking_lead():
     assert keep_speed["follow_leading_vehicle"]["collision_rate"] == 1.0  # it drives into the stopped lead
 
 
-def test_the_driving_protocols_light_the_brake_lights_only_as_the_lead_brakes():
-    """However the ACC trained (``brake_light_share``): a policy that acts on every pixel drives alike."""
+def test_the_driving_protocols_drive_without_the_training_augmentations():
+    """However the ACC trained (lit brake lights, leads at other speeds and times of their profile): a
+    policy that acts on every pixel drives the protocols alike."""
     by_pixels = lambda obs, info: int(obs["image"].sum()) % 10  # noqa: E731
+    augmented = {"brake_light_share": 1.0, "lead_speed_range": (6.0, 11.0), "lead_start_range": (0.0, 20.0)}
     runs = []
-    for share in (0.0, 1.0):
-        config = ACCConfig(brake_light_share=share, initial_gap_range=(1.0, 4.0))
+    for keys in ({}, augmented):
+        config = ACCConfig(initial_gap_range=(1.0, 4.0), **keys)
         tracking = set_gap_tracking(config, by_pixels, set_gaps=(2.0,))
         runs.append((tracking, lead_safety(config, by_pixels, episodes=2)))
     assert runs[0] == runs[1]

@@ -16,8 +16,9 @@ env:
                                  # assistant's ACC drives; the oracle on it, conservative, wet, 0.84 -> 0.94
                                  # (docs/learned_acc.md, "Steady following")
   brake_light_share: 0.5         # half the frames show the lead's brake lights lit: trained behind a lead
-                                 # that never brakes, the ACC read a lit lead 0.4-2.3 m too far, just as
-                                 # a braking lead closes in (docs/learned_acc.md, "Brake lights")
+                                 # that never brakes, the ACC read a lit lead about 1 m (up to 2.6 m) too
+                                 # far, just as a braking lead closes in (docs/learned_acc.md, "Brake
+                                 # lights and the braking onset")
   reward:
     scale: 0.01         # eq. (3)'s shape, Q-values of order 1: at scale 1 the Huber loss barely sees the -200
     gap_tracking: 60.0  # +60 per s closer than 2 s to the set gap: outweighs eq. (3)'s pull to the green zone
