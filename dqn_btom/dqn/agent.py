@@ -16,6 +16,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 
+from dqn_btom.dqn.acting import ActingCopy, acting_copy
 from dqn_btom.dqn.networks import NetworkConfig, QNetwork
 from dqn_btom.dqn.precision import PRECISIONS, resolve
 from dqn_btom.dqn.replay import Batch, Observation
@@ -149,6 +150,7 @@ class DQNAgent:
         self.steps = 0  # exploratory act() calls, i.e. env steps taken while learning
         self.updates = 0
         self._bfloat16 = resolve(config.precision) == "bfloat16"  # auto: what this CPU runs natively
+        self._acting: dict[int, ActingCopy | None] = {}  # per network: its copy for one observation
 
     @property
     def greedy(self) -> QNetwork:
@@ -171,7 +173,7 @@ class DQNAgent:
             self.steps += 1
             if self.rng.random() < epsilon:
                 return int(self.rng.integers(self.n_actions))
-        net = self.greedy if eval_mode else self.online
+        net = self._for_one(self.greedy if eval_mode else self.online)
         with torch.inference_mode(), self._autocast():
             q = net(self._tensors(obs, batched=False))
         return int(q.argmax(dim=1).item())
@@ -179,8 +181,21 @@ class DQNAgent:
     def perceive(self, obs: Observation) -> tuple[np.ndarray, np.ndarray | None]:
         """Q(obs, .) and the auxiliary head's prediction (None without one) for one observation."""
         with torch.inference_mode(), self._autocast():
-            q, aux = self.greedy.forward_with_aux(self._tensors(obs, batched=False))
+            q, aux = self._for_one(self.greedy).forward_with_aux(self._tensors(obs, batched=False))
         return q[0].float().numpy(), None if aux is None else aux[0].float().numpy()
+
+    def _for_one(self, net: QNetwork) -> QNetwork:
+        """``net`` for a single observation: its separable convolutions folded (dqn/acting.py), about
+        half the time of a batch-1 forward pass, the same Q-values up to float rounding."""
+        if id(net) not in self._acting:
+            self._acting[id(net)] = acting_copy(net)
+        folded = self._acting[id(net)]
+        return net if folded is None else folded.network()  # type: ignore[return-value]
+
+    def _weights_changed(self) -> None:
+        for folded in self._acting.values():
+            if folded is not None:
+                folded.invalidate()
 
     def q_values(self, obs: Observation) -> np.ndarray:
         """Q(obs, .) for a batch of observations, as numpy."""
@@ -216,6 +231,7 @@ class DQNAgent:
         self.optimizer.step()
         self.updates += 1
         self._update_target()
+        self._weights_changed()
         return {
             "losses/td_loss": td_loss.item(),
             "losses/q_values": q.mean().item(),
@@ -280,6 +296,7 @@ class DQNAgent:
         self.online.load_state_dict(state["online"])
         if self.average is not None:
             self.average.load_state_dict(state.get("average") or state["online"])
+        self._weights_changed()
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -309,6 +326,7 @@ class DQNAgent:
         if self.average is not None:
             self.average.load_state_dict(state["average"])
         self.optimizer.load_state_dict(state["optimizer"])
+        self._weights_changed()
         self.steps, self.updates = int(state["steps"]), int(state["updates"])
         self.rng.bit_generator.state = state["rng"]
         self.augment_generator.set_state(state["augment_rng"])

@@ -33,7 +33,8 @@ class ShieldConfig:
     the driver to resume). The lead's braking is read as the drop between its mean speeds over the last
     two periods: the braking itself while it goes on, half of it where the lead began to brake at the
     last decision; the shield assumes ``onset`` times it (1.5: 2, that worst case, held the ACC back at
-    short gaps in the wet perception's noise; docs/learned_acc.md)."""
+    short gaps in the wet perception's noise; docs/learned_acc.md), and, once that exceeds ``lead_brake``,
+    no less at the next decision while the lead's speed still falls."""
 
     enabled: bool = True
     standstill: float = 5.0
@@ -80,6 +81,7 @@ class PerceivedDistanceShield:
         self._previous: tuple[float, float] | None = None  # (trusted distance, ego speed)
         self._lead_speed: float | None = None
         self._lead_decel = 0.0
+        self._assumed = 0.0  # the braking assumed at the last decision
         self._reckoned = 0.0  # s of dead reckoning in a row
         self._stopped = False
         self._measured = False  # whether the lead's speed estimate came from two frames, not a guess
@@ -160,4 +162,9 @@ class PerceivedDistanceShield:
         # lead began braking at the last decision (its mean then falls by half the braking): the shield
         # takes ``onset`` times it, the lead's speed now that much lower
         assumed = c.onset * lead_decel
+        # a lead seen braking harder than ``lead_brake`` is taken to go on braking so while its speed
+        # still falls: one noisy frame that reads its braking softer does not let the ACC accelerate
+        if self._assumed > c.lead_brake and lead_speed < before:
+            assumed = max(assumed, self._assumed)
+        self._assumed = assumed
         return distance, max(lead_speed - assumed * period / 2, 0.0), assumed

@@ -39,8 +39,16 @@ SEEDS = EvaluationSeeds()
 def protocol_config(config: ACCConfig, **changes: Any) -> ACCConfig:
     """A trained ACC's config for a fixed driving protocol, then ``changes``: its training's augmentations
     off, however it trained — the world's own lead (no ``lead_mix``), from the profile's start at its own
-    speed, and brake lights lit only as the lead brakes."""
-    off = {"lead_mix": (), "lead_start_range": None, "lead_speed_range": None, "brake_light_share": 0.0}
+    speed, brake lights lit only as the lead brakes, set gaps from the whole range (no ``floor_share``)
+    and starting gaps from ``initial_gap_range`` (no ``near_set_share``)."""
+    off = {
+        "lead_mix": (),
+        "lead_start_range": None,
+        "lead_speed_range": None,
+        "brake_light_share": 0.0,
+        "floor_share": 0.0,
+        "near_set_share": 0.0,
+    }
     return replace(config, **{**off, **changes})
 
 
@@ -210,7 +218,6 @@ def lead_safety(
             config,
             world=replace(config.world, lead=lead),
             set_gap=None,
-            floor_share=0.0,  # set gaps drawn from the whole range, however the ACC trained
             initial_gap_range=config.set_gap_range,
             time_limit=duration,
             max_steps=math.ceil(duration / config.decision_period),

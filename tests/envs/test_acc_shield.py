@@ -134,3 +134,24 @@ def test_a_hand_back_while_closing_in_reads_as_closing_not_as_a_braking_lead():
     shield.choose(RECKLESS, 7.2, 10.0, time=0.0)
     shield.choose(RECKLESS, 7.2 - 2.0 + 0.5, 9.0, time=1.0)  # braked at 2 m/s^2 for one period
     assert shield._lead_decel == 0.0 and shield._lead_speed == pytest.approx(8.0)
+
+
+def test_a_lead_seen_braking_hard_is_still_assumed_braking_when_the_next_frame_reads_it_softer():
+    # steady at 15 m and 10 m/s, then the lead brakes: the next frame reads 12.4 m, and after the ego's
+    # hardest brake 10.3 m, a noisy frame in which its braking looks slight (the traced wet collision
+    # behind follow_leading_vehicle: the shield had let the ACC accelerate there)
+    accelerate = np.zeros(len(ACTIONS))
+    accelerate[ACTIONS.index(1.0)] = 1.0
+    shield = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig())
+    frames = [(15.0, 10.0)] * 3 + [(12.4, 10.0), (10.3, 7.0)]
+    chosen = [ACTIONS[shield.choose(accelerate, d, v, time=float(t))] for t, (d, v) in enumerate(frames)]
+    assert chosen[:3] == [1.0] * 3 and chosen[3] < 0 and chosen[4] < 0
+
+
+def test_one_frame_read_short_behind_a_steady_lead_brakes_once_and_no_longer():
+    accelerate = np.zeros(len(ACTIONS))
+    accelerate[ACTIONS.index(1.0)] = 1.0
+    shield = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig())
+    frames = [15.0] * 4 + [13.0] + [15.0] * 3
+    chosen = [ACTIONS[shield.choose(accelerate, d, 10.0, time=float(t))] for t, d in enumerate(frames)]
+    assert chosen[4] < 0 and chosen[:4] + chosen[5:] == [1.0] * 7

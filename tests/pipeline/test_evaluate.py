@@ -100,10 +100,17 @@ def test_lead_safety_counts_collisions_behind_each_braking_lead():
 
 
 def test_the_driving_protocols_drive_without_the_training_augmentations():
-    """However the ACC trained (lit brake lights, leads at other speeds and times of their profile): a
-    policy that acts on every pixel drives the protocols alike."""
+    """However the ACC trained (lit brake lights, leads at other speeds and times of their profile, set
+    gaps at the floor, starts near the set gap): a policy that acts on every pixel drives the protocols
+    alike."""
     by_pixels = lambda obs, info: int(obs["image"].sum()) % 10  # noqa: E731
-    augmented = {"brake_light_share": 1.0, "lead_speed_range": (6.0, 11.0), "lead_start_range": (0.0, 20.0)}
+    augmented = {
+        "brake_light_share": 1.0,
+        "lead_speed_range": (6.0, 11.0),
+        "lead_start_range": (0.0, 20.0),
+        "floor_share": 1.0,
+        "near_set_share": 1.0,
+    }
     runs = []
     for keys in ({}, augmented):
         config = ACCConfig(initial_gap_range=(1.0, 4.0), **keys)
