@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from dqn_btom import presets
+
 
 @dataclass(frozen=True)
 class ConstantTimeGapController:
@@ -32,6 +34,9 @@ class ConstantTimeGapController:
     cruise_gain: float = 0.4
     safety_margin: float = 1.0
     avoidance_threshold: float = 1.0  # m/s^2 of needed braking above which the override takes over
+
+    def __post_init__(self) -> None:
+        presets.require_finite(self, "classical ACC")
 
     def acceleration(self, distance: float, ego_speed: float, lead_speed: float, set_gap: float) -> float:
         """Desired ego acceleration (m/s^2), before the vehicle's own limits."""

@@ -77,12 +77,15 @@ def build(cls: type[T], mapping: Mapping[str, Any], what: str) -> T:
 
 
 def require_finite(instance: Any, where: str) -> None:
-    """Refuse, in one line, a float field of dataclass ``instance`` (or a float inside a tuple field) that is
-    nan or infinite: configs built in Python skip :func:`build`'s checks, and nan passes every range
-    check written as ``x <= 0``. Call it first in ``__post_init__``."""
+    """Refuse, in one line, a float field of dataclass ``instance`` (or a float in a tuple or mapping
+    field) that is nan or infinite: configs built in Python skip :func:`build`'s checks, and nan passes
+    every range check written as ``x <= 0``. Call it first in ``__post_init__``."""
     for f in dataclasses.fields(instance):
         value = getattr(instance, f.name)
-        values = value if isinstance(value, tuple) else (value,)
+        if isinstance(value, Mapping):
+            values = tuple(value.values())
+        else:
+            values = value if isinstance(value, tuple) else (value,)
         if any(isinstance(v, float) and not math.isfinite(v) for v in values):
             raise ValueError(f"{where}.{f.name} must be finite, got {value!r}")
 

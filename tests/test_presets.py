@@ -70,3 +70,62 @@ def test_require_finite_names_the_first_field_holding_nan_or_inf_and_ignores_oth
         presets.require_finite(Example(gain=math.nan), "example")
     with pytest.raises(ValueError, match=r"^example.bounds must be finite, got \(0.0, inf\)$"):
         presets.require_finite(Example(bounds=(0.0, math.inf)), "example")
+    with pytest.raises(ValueError, match=r"^example.offsets must be finite, got \{'wet': nan\}$"):
+
+        @dataclass(frozen=True)
+        class WithMapping:
+            offsets: dict[str, float]
+
+        presets.require_finite(WithMapping({"wet": math.nan}), "example")
+
+
+NOT_CONFIGS = {"Tick"}  # what happened at one physics step: a record, not anyone's input
+
+
+def _package_configs() -> list[type]:
+    """Every dataclass defined in dqn_btom that builds from its defaults and has a float field."""
+    import dataclasses
+    import importlib
+    import pkgutil
+    import typing
+
+    import dqn_btom
+
+    found = []
+    for module_info in pkgutil.walk_packages(dqn_btom.__path__, "dqn_btom."):
+        module = importlib.import_module(module_info.name)
+        for value in vars(module).values():
+            if (
+                not (isinstance(value, type) and dataclasses.is_dataclass(value))
+                or value.__module__ != module.__name__
+                or value.__name__ in NOT_CONFIGS
+            ):
+                continue
+            hints = typing.get_type_hints(value)
+            if not any(
+                float in (hints[f.name], *typing.get_args(hints[f.name])) for f in dataclasses.fields(value)
+            ):
+                continue
+            try:
+                value()
+            except TypeError:  # required fields: not a config with defaults
+                continue
+            found.append(value)
+    return found
+
+
+def test_every_config_in_the_package_refuses_nan_and_inf_in_any_float_field_in_one_line():
+    import dataclasses
+    import typing
+
+    configs = _package_configs()
+    assert len(configs) >= 10  # the walk finds the package's configs (DQN, ACC, ACCA, driver, world, ...)
+    for config in configs:
+        hints = typing.get_type_hints(config)
+        for f in dataclasses.fields(config):
+            if float not in (hints[f.name], *typing.get_args(hints[f.name])):
+                continue
+            for bad in (math.nan, math.inf):
+                with pytest.raises(ValueError, match=rf"\b{f.name}\b.*finite") as error:
+                    config(**{f.name: bad})
+                assert "\n" not in str(error.value), (config.__name__, f.name)

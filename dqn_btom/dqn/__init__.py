@@ -3,7 +3,8 @@
 Nothing here knows about driving; the same code learns CartPole.
 """
 
-from dqn_btom.dqn.agent import DQNAgent, DQNConfig
+from dqn_btom.dqn.agent import DQNAgent
+from dqn_btom.dqn.config import DQNConfig
 from dqn_btom.dqn.networks import HeadConfig, NetworkConfig, QNetwork, count_macs, count_parameters
 from dqn_btom.dqn.replay import Batch, ReplayBuffer
 from dqn_btom.dqn.trainer import TrainConfig, Trainer, evaluate, rollout, train

@@ -24,8 +24,10 @@ import torch
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
+from dqn_btom import presets
 from dqn_btom.dqn import checkpoint, goals
-from dqn_btom.dqn.agent import DQNAgent, DQNConfig
+from dqn_btom.dqn.agent import DQNAgent
+from dqn_btom.dqn.config import DQNConfig
 from dqn_btom.dqn.replay import ReplayBuffer
 
 LAST = "last.pt"
@@ -53,6 +55,7 @@ class TrainConfig:
     progress: bool = False
 
     def __post_init__(self) -> None:
+        presets.require_finite(self, "train")
         for key in (
             "total_timesteps",
             "threads",

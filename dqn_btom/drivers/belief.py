@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from dqn_btom import presets
 from dqn_btom.drivers.model import DriverModel
 
 
@@ -45,6 +46,7 @@ class BeliefConfig:
     change_threshold: float = 0.0
 
     def __post_init__(self) -> None:
+        presets.require_finite(self, "belief")
         if not 0 < self.low < self.high:
             raise ValueError(f"belief grid needs 0 < low < high, got low={self.low}, high={self.high}")
         if not 0 < self.step < self.high - self.low:

@@ -49,6 +49,7 @@ class DriverConfig:
 
     def __post_init__(self) -> None:
         where = f"driver {self.name!r}"
+        presets.require_finite(self, "driver")
         if self.preferred_gap <= 0:
             raise ValueError(f"{where}: preferred_gap must be positive, got {self.preferred_gap}")
         if self.tolerance <= 0:

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from dqn_btom import presets
 from dqn_btom.world.weather import Weather
 
 _MAX_SIDE = 8192  # pixels; the coverage table below is precomputed up to this size
@@ -43,6 +44,7 @@ class CameraConfig:
     noise_frames: int = 32
 
     def __post_init__(self) -> None:
+        presets.require_finite(self, "camera")
         if self.height <= 0 or self.width <= 0:
             raise ValueError(f"image size must be positive, got height={self.height}, width={self.width}")
         if not (16 <= self.height <= _MAX_SIDE and 16 <= self.width <= _MAX_SIDE):

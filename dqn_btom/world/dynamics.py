@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from dqn_btom import presets
+
 
 @dataclass(frozen=True)
 class DynamicsConfig:
@@ -20,6 +22,7 @@ class DynamicsConfig:
     max_speed: float = 40.0
 
     def __post_init__(self) -> None:
+        presets.require_finite(self, "dynamics")
         if self.dt <= 0:
             raise ValueError(f"dynamics.dt must be positive, got {self.dt}")
         if not self.accel_min < 0.0 < self.accel_max:

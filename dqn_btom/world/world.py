@@ -31,6 +31,11 @@ class WorldConfig:
     zones: ZoneBounds = field(default_factory=ZoneBounds)
     brake_light_threshold: float = 0.5  # m/s^2 of lead deceleration that lights its brake lights
 
+    def __post_init__(self) -> None:
+        presets.require_finite(self, "world")
+        if self.brake_light_threshold < 0:
+            raise ValueError(f"world.brake_light_threshold must be >= 0, got {self.brake_light_threshold}")
+
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> WorldConfig:
         """Build from plain (YAML-like) data, validating every key and type."""

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dqn_btom import presets
+
 
 class Zone(enum.IntEnum):
     """Where the lead vehicle sits, by time gap. Ordered from closest to farthest."""
@@ -34,6 +36,7 @@ class ZoneBounds:
     green: float = 7.0
 
     def __post_init__(self) -> None:
+        presets.require_finite(self, "zones")
         if not 0.0 < self.red < self.yellow < self.green:
             raise ValueError(
                 f"zone bounds must increase, 0 < red < yellow < green; got red={self.red}, "

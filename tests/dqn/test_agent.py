@@ -4,7 +4,8 @@ import pytest
 import torch
 import torch.nn.functional as F  # noqa: N812
 
-from dqn_btom.dqn.agent import DQNAgent, DQNConfig, linear_schedule, random_shift
+from dqn_btom.dqn.agent import DQNAgent, random_shift
+from dqn_btom.dqn.config import DQNConfig, linear_schedule
 from dqn_btom.dqn.networks import NetworkConfig
 from dqn_btom.dqn.replay import Batch
 
@@ -160,11 +161,6 @@ def test_a_checkpoint_of_another_config_names_every_key_that_differs():
         match=r"^checkpoint was made with a different DQN config \(differs in: batch_size, gamma\)$",
     ):
         agent().load_state_dict(saved)
-
-
-def test_the_schedule_is_flat_for_no_duration_and_starts_at_its_start_for_one_step():
-    assert linear_schedule(1.0, 0.1, 0, 0) == 0.1 and linear_schedule(1.0, 0.1, 0, 5) == 0.1
-    assert linear_schedule(1.0, 0.0, 1, 0) == 1.0 and linear_schedule(1.0, 0.0, 1, 1) == 0.0
 
 
 def test_each_exploratory_act_is_one_step_of_the_schedule():

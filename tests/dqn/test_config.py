@@ -1,10 +1,11 @@
-"""DQNConfig: every refusal in one line with its exact message, and every inclusive edge accepted."""
+"""DQNConfig: every refusal in one line with its exact message, and every inclusive edge accepted; the
+exploration schedule."""
 
 import re
 
 import pytest
 
-from dqn_btom.dqn.agent import DQNConfig
+from dqn_btom.dqn.config import DQNConfig, linear_schedule
 
 
 @pytest.mark.parametrize(
@@ -24,9 +25,11 @@ from dqn_btom.dqn.agent import DQNConfig
         ("exploration_fraction", 1.5, "dqn.exploration_fraction must lie in [0, 1], got 1.5"),
         ("huber_delta", 0.0, "dqn.huber_delta and dqn.max_grad_norm must be positive"),
         ("max_grad_norm", 0.0, "dqn.huber_delta and dqn.max_grad_norm must be positive"),
-        ("aux_weight", float("nan"), "dqn.aux_weight must be a finite number >= 0, got nan"),
-        ("aux_weight", float("inf"), "dqn.aux_weight must be a finite number >= 0, got inf"),
-        ("aux_weight", -1.0, "dqn.aux_weight must be a finite number >= 0, got -1.0"),
+        ("aux_weight", float("nan"), "dqn.aux_weight must be finite, got nan"),
+        ("aux_weight", float("inf"), "dqn.aux_weight must be finite, got inf"),
+        ("huber_delta", float("nan"), "dqn.huber_delta must be finite, got nan"),
+        ("learning_rate", float("nan"), "dqn.learning_rate must be finite, got nan"),
+        ("aux_weight", -1.0, "dqn.aux_weight must be >= 0, got -1.0"),
         ("relabel_fraction", 1.5, "dqn.relabel_fraction must lie in [0, 1], got 1.5"),
         ("relabel_future", -0.5, "dqn.relabel_future must lie in [0, 1], got -0.5"),
         ("precision", "float16", "dqn.precision must be one of float32, bfloat16, auto, got 'float16'"),
@@ -56,7 +59,12 @@ def test_every_range_includes_its_edges(edge):
     assert DQNConfig(**edge)  # each bound is inclusive where the docstring says so
 
 
-@pytest.mark.parametrize("rate", [0.0, -1e-3, float("nan")])
+@pytest.mark.parametrize("rate", [0.0, -1e-3])
 def test_a_learning_rate_that_is_not_positive_is_refused_in_the_python_api_too(rate):
     with pytest.raises(ValueError, match="dqn.learning_rate must be positive"):
         DQNConfig(learning_rate=rate)
+
+
+def test_the_schedule_is_flat_for_no_duration_and_starts_at_its_start_for_one_step():
+    assert linear_schedule(1.0, 0.1, 0, 0) == 0.1 and linear_schedule(1.0, 0.1, 0, 5) == 0.1
+    assert linear_schedule(1.0, 0.0, 1, 0) == 1.0 and linear_schedule(1.0, 0.0, 1, 1) == 0.0
