@@ -1,8 +1,13 @@
+import dataclasses
+import importlib
 import math
+import pkgutil
+import typing
 from dataclasses import dataclass
 
 import pytest
 
+import dqn_btom
 from dqn_btom import presets
 
 
@@ -84,12 +89,6 @@ NOT_CONFIGS = {"Tick"}  # what happened at one physics step: a record, not anyon
 
 def _package_configs() -> list[type]:
     """Every dataclass defined in dqn_btom that builds from its defaults and has a float field."""
-    import dataclasses
-    import importlib
-    import pkgutil
-    import typing
-
-    import dqn_btom
 
     found = []
     for module_info in pkgutil.walk_packages(dqn_btom.__path__, "dqn_btom."):
@@ -115,8 +114,6 @@ def _package_configs() -> list[type]:
 
 
 def test_every_config_in_the_package_refuses_nan_and_inf_in_any_float_field_in_one_line():
-    import dataclasses
-    import typing
 
     configs = _package_configs()
     assert len(configs) >= 10  # the walk finds the package's configs (DQN, ACC, ACCA, driver, world, ...)

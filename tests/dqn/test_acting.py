@@ -7,8 +7,9 @@ import pytest
 import torch
 
 from dqn_btom.dqn.acting import acting_copy
-from dqn_btom.dqn.agent import DQNAgent, DQNConfig
+from dqn_btom.dqn.agent import DQNAgent
 from dqn_btom.dqn.backbones import SeparableConv
+from dqn_btom.dqn.config import DQNConfig
 from dqn_btom.dqn.networks import NetworkConfig, QNetwork
 from dqn_btom.dqn.replay import Batch
 
@@ -42,12 +43,15 @@ def test_the_folded_copy_computes_the_same_q_values_and_affordances_with_no_sepa
     torch.testing.assert_close(aux_folded, aux, rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("config", [NetworkConfig(backbone="nature"), NetworkConfig(backbone="mlp")])
-def test_a_network_without_separable_convolutions_has_no_copy(config):
-    space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32) if config.backbone == "mlp" else IMAGES
-    if config.backbone == "nature":
-        space = gym.spaces.Box(0, 255, (36, 36, 3), np.uint8)
-    assert acting_copy(QNetwork(space, 3, config)) is None
+@pytest.mark.parametrize(
+    ("backbone", "space"),
+    [
+        ("nature", gym.spaces.Box(0, 255, (36, 36, 3), np.uint8)),
+        ("mlp", gym.spaces.Box(-1.0, 1.0, (2,), np.float32)),
+    ],
+)
+def test_a_network_without_separable_convolutions_has_no_copy(backbone, space):
+    assert acting_copy(QNetwork(space, 3, NetworkConfig(backbone=backbone))) is None
 
 
 def image_batch(seed: int, n: int = 16) -> Batch:
@@ -68,7 +72,7 @@ def make_agent(seed: int = 0, **overrides) -> DQNAgent:
     return DQNAgent(IMAGES, gym.spaces.Discrete(3), DQNConfig(**{**config.__dict__, **overrides}), 100, seed)
 
 
-def q_of_the_network(agent: DQNAgent, net: QNetwork, obs: dict[str, np.ndarray]) -> np.ndarray:
+def q_of_the_network(net: QNetwork, obs: dict[str, np.ndarray]) -> np.ndarray:
     with torch.no_grad():
         return net({k: torch.from_numpy(v[None]) for k, v in obs.items()})[0].numpy()
 
@@ -78,7 +82,7 @@ def test_acting_follows_every_update_and_every_loaded_checkpoint(policy_ema):
     a = make_agent(policy_ema=policy_ema)
     obs = {k: v[0] for k, v in image_batch(seed=7).obs.items()}
     for seed in range(3):
-        expected = q_of_the_network(a, a.greedy, obs)
+        expected = q_of_the_network(a.greedy, obs)
         np.testing.assert_allclose(a.perceive(obs)[0], expected, rtol=1e-5, atol=1e-6)
         a.update(image_batch(seed))
     other = make_agent(seed=1, policy_ema=policy_ema)
@@ -86,7 +90,7 @@ def test_acting_follows_every_update_and_every_loaded_checkpoint(policy_ema):
     a.load_policy(other.state_dict())  # weights copied in place: the copy must notice
     after = a.perceive(obs)[0]
     assert not np.allclose(after, before)
-    np.testing.assert_allclose(after, q_of_the_network(a, a.greedy, obs), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(after, q_of_the_network(a.greedy, obs), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(after, other.perceive(obs)[0], rtol=1e-5, atol=1e-6)
 
 
@@ -95,5 +99,5 @@ def test_exploring_acts_with_the_online_net_as_it_is_after_each_update():
     obs = [{k: v[i] for k, v in image_batch(seed=9, n=64).obs.items()} for i in range(64)]
     for seed in range(5):
         a.update(image_batch(seed))
-        online = [int(np.argmax(q_of_the_network(a, a.online, o))) for o in obs]
+        online = [int(np.argmax(q_of_the_network(a.online, o))) for o in obs]
         assert [a.act(o) for o in obs] == online
