@@ -1,8 +1,9 @@
 """The whole grid's cost model for ``dqn-btom-bench``: updates per second of the paper grid's own
 networks (the ACC's, the ACCA's) with 2 jobs x 1 thread, as ``make reproduce`` runs them, and the
 minutes of updates the grid's sweeps therefore need; then the learned ACC's decisions per second inside
-the ACCA (one observation at a time, as the agent acts) and the minutes the grid's learned-ACC sweeps
-spend on them while training (docs/performance.md). The two are most of a grid's time, so these lines
+the ACCA (one observation at a time, as the agent acts; and 24 at once, as the population grid's
+held-out drives side by side take them) and the minutes the grid's learned-ACC sweeps spend on them
+while training (docs/performance.md). The two are most of a grid's time, so these lines
 can be watched between releases without running the grid."""
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 JOBS = 2
+BATCH = 24  # the population grid's held-out drivers, driven side by side (population_eval.drive_many)
 PAPER_GRID = Path(__file__).resolve().parent.parent / "experiments" / "paper.yaml"
 
 
@@ -61,9 +63,10 @@ def _updates_per_second(
     queue.put(_calls_per_second(agent.update, batches, seconds, warmup=5))
 
 
-def _decisions_per_second(overrides: list[str], seconds: float, queue: Any) -> None:
+def _decisions_per_second(overrides: list[str], seconds: float, batch: int, queue: Any) -> None:
     """One job: the grid's ACC network (untrained: the time does not depend on the weights) perceiving
-    ACC-v0 frames one at a time on one thread, as the learned ACC does at each of its decisions."""
+    ACC-v0 frames on one thread: one at a time (``batch`` 1), as the learned ACC does at each of its
+    decisions, or ``batch`` at once, as in the population grid's drives side by side."""
     import torch
 
     from dqn_btom.dqn import DQNAgent, goals
@@ -80,7 +83,11 @@ def _decisions_per_second(overrides: list[str], seconds: float, queue: Any) -> N
     while len(frames) < 50:
         obs, _, terminated, truncated, _ = env.step(int(env.action_space.sample()))
         frames.append(env.reset()[0] if terminated or truncated else obs)
-    queue.put(_calls_per_second(agent.perceive, frames, seconds, warmup=10))
+    if batch == 1:
+        queue.put(_calls_per_second(agent.perceive, frames, seconds, warmup=10))
+        return
+    batches = [[frames[(k + i) % len(frames)] for i in range(batch)] for k in range(10)]
+    queue.put(batch * _calls_per_second(agent.perceive_many, batches, seconds, warmup=3))
 
 
 def _in_parallel(target: Any, args: tuple[Any, ...]) -> float:
@@ -145,9 +152,16 @@ def bench_grid(seconds: float) -> Iterator[dict[str, Any]]:
             **{f"{a}_updates": n for a, n in updates.items()},
         }
         yield {"name": "grid_update_time", "value": minutes, "unit": "min", "config": config}
-    rate = _in_parallel(_decisions_per_second, ([*grid.overrides, *grid.acc], seconds))
+    rate = _in_parallel(_decisions_per_second, ([*grid.overrides, *grid.acc], seconds, 1))
     config = {"network": "agent=acc, experiment=paper", "precision": "float32", "jobs": JOBS, "threads": 1}
     yield {"name": "grid_learned_acc_decisions_per_s", "value": rate, "unit": "decisions/s", "config": config}
+    batched = _in_parallel(_decisions_per_second, ([*grid.overrides, *grid.acc], seconds, BATCH))
+    yield {
+        "name": "grid_learned_acc_batched_decisions_per_s",
+        "value": batched,
+        "unit": "decisions/s",
+        "config": {**config, "batch": BATCH},
+    }
     decisions = _learned_acc_decisions(grid, commands)
     config = {"grid": "experiments/paper.yaml", "precision": "float32", "decisions": decisions}
     yield {"name": "grid_learned_acc_time", "value": decisions / rate / 60.0, "unit": "min", "config": config}

@@ -23,5 +23,8 @@ beliefs:
 overrides: [agent.env.belief.change_threshold=12.0, agent.dqn.policy_ema=0.01,
             agent.env.acc.world.camera.height=36, agent.env.acc.world.camera.width=64,
             agent.env.acc.world.camera.fov_deg=40]
+# the ACC in the car: the paper grid's learned ACC of the run's weather and seed (its ACC stage runs
+# first and reuses what `make reproduce` trained); `classical` drives the constant-time-gap controller
+acc: experiments/paper.yaml
 jobs: 2
 threads: 1

@@ -40,3 +40,6 @@ def test_the_grid_cost_model_adds_up_the_grids_updates_at_the_measured_rates(cap
     assert rate["config"]["jobs"] == 2 and rate["unit"] == "decisions/s" and rate["value"] > 0
     assert spent["config"]["decisions"] == 24 * 1500 * 10
     assert abs(spent["value"] - 24 * 1500 * 10 / rate["value"] / 60) < 1e-9 and spent["unit"] == "min"
+    # and 24 frames at once, as the population grid's held-out drives side by side take them
+    batched = float32["grid_learned_acc_batched_decisions_per_sagent=acc, experiment=paper"]
+    assert batched["config"]["batch"] == 24 and batched["unit"] == "decisions/s" and batched["value"] > 0

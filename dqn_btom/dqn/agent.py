@@ -86,6 +86,20 @@ class DQNAgent:
             q, aux = self._for_one(self.greedy).forward_with_aux(self._tensors(obs, batched=False))
         return q[0].float().numpy(), None if aux is None else aux[0].float().numpy()
 
+    def perceive_many(self, observations: list[Observation]) -> list[tuple[np.ndarray, np.ndarray | None]]:
+        """:meth:`perceive` for several observations in one batched forward pass of the greedy network
+        (separable, not folded: in a batch the fold's dense arithmetic costs more than it saves)."""
+        first = observations[0]
+        if isinstance(first, Mapping):
+            stacked: Observation = {k: np.stack([np.asarray(o[k]) for o in observations]) for k in first}
+        else:
+            stacked = np.stack([np.asarray(o) for o in observations])
+        with torch.inference_mode(), self._autocast():
+            q, aux = self.greedy.forward_with_aux(self._tensors(stacked, batched=True))
+        q_rows = q.float().numpy()
+        aux_rows = None if aux is None else aux.float().numpy()
+        return [(q_rows[i], None if aux_rows is None else aux_rows[i]) for i in range(len(observations))]
+
     def _for_one(self, net: QNetwork) -> QNetwork:
         """``net`` for a single observation: its separable convolutions folded (dqn/acting.py), about
         half the time of a batch-1 forward pass, the same Q-values up to float rounding."""

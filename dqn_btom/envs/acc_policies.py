@@ -125,6 +125,14 @@ class LearnedACC:
         self._period = round(acc_env.config.decision_period / acc_env.config.world.dynamics.dt)
         self._accelerations = acc_env.config.accelerations
         self._steps, self._accel = 0, 0.0
+        self._decider: Any = self.agent
+
+    def decide_through(self, perception: Any) -> None:
+        """Take decisions through ``perception`` — an object with the agent's ``perceive`` and greedy
+        ``act``, e.g. a ``LockstepPerception`` batching many envs' decisions — not the agent alone."""
+        self._decider = perception
+        if self.shielded is not None:
+            self.shielded.agent = perception
 
     def reset(self) -> None:
         self._steps = 0
@@ -136,7 +144,7 @@ class LearnedACC:
             acc_env.capture_frame()
             obs = acc_env.observation()
             if self.shielded is None:
-                action = self.agent.act(obs, eval_mode=True)
+                action = self._decider.act(obs, eval_mode=True)
             else:
                 action = self.shielded.act(obs, acc_env.world.time)
             self._accel = self._accelerations[action]

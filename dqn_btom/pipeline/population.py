@@ -8,9 +8,10 @@
    forgetting and the change detector (:mod:`dqn_btom.pipeline.population_eval`);
 3. :mod:`dqn_btom.pipeline.population_report`: the table, two figures and ``summary.json``.
 
-The ACC in the car is the classical one: this grid has not been run on the learned ACC (how that one
-serves the paper's two drivers, the aggressive one's hand-backs below the floor included, is measured by
-``make reproduce``; docs/learned_acc.md).
+The ACC in the car is the paper grid's learned pixel ACC of the run's weather and seed (``acc``; that
+grid's ACC stage runs first and reuses what ``make reproduce`` trained), or, with ``acc: classical``,
+the constant-time-gap controller. With a learned ACC the held-out drives of one assistant run side by
+side and the ACC's decisions are batched across them (``population_eval.drive_many``).
 """
 
 from __future__ import annotations
@@ -33,12 +34,20 @@ from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, Oracl
 from dqn_btom.drivers.belief import BeliefConfig
 from dqn_btom.envs.acca import ACCAEnv
 from dqn_btom.pipeline import config as builder
-from dqn_btom.pipeline import machine, runs
+from dqn_btom.pipeline import machine, reproduce, runs
 from dqn_btom.pipeline.cli import one_line
 from dqn_btom.pipeline.evaluate import SEEDS
-from dqn_btom.pipeline.population_eval import Change, change_metrics, drive, drive_metrics
+from dqn_btom.pipeline.grid import Grid, acc_dir
+from dqn_btom.pipeline.population_eval import (
+    Change,
+    Drive,
+    change_metrics,
+    drive,
+    drive_many,
+    drive_metrics,
+    envs_for,
+)
 from dqn_btom.pipeline.progress import GridProgress, stage_of
-from dqn_btom.pipeline.reproduce import _run_sweep
 
 RUN = "{weather}-seed{seed}"
 TRACE = ("conservative", "aggressive")  # the drive the trace figure shows: who drives, who takes over
@@ -59,6 +68,9 @@ class PopulationGrid:
     fixed_steps: tuple[float, ...] = (1.1, 1.25, 1.35, 1.45, 1.5, 1.75, 1.8, 2.1, 2.25, 2.8)
     beliefs: dict[str, dict[str, float]] = field(default_factory=dict)  # name -> BeliefConfig keys
     overrides: tuple[str, ...] = ()  # every run and evaluation
+    # the ACC in the car: "classical", or a grid file whose ACC stage trained it (the ACC of the run's
+    # weather and seed drives; that stage runs first, and reuses what that grid already trained)
+    acc: str = "experiments/paper.yaml"
     jobs: int = 2
     threads: int = 1
 
@@ -72,6 +84,26 @@ class PopulationGrid:
             raise ValueError("population grid: change_after must come before the change drive ends")
         for name, keys in self.beliefs.items():
             presets.build(BeliefConfig, keys, f"population grid: beliefs.{name}")
+        acc_grid = self.acc_grid
+        if acc_grid is not None:
+            missing = [w for w in self.weathers if w not in acc_grid.weathers]
+            missing += [str(s) for s in self.seeds if s not in acc_grid.seeds]
+            if missing:
+                raise ValueError(
+                    f"population grid: acc grid {self.acc} trains no ACC for {', '.join(missing)}"
+                )
+
+    @property
+    def acc_grid(self) -> Grid | None:
+        """The grid whose ACC stage trains the car's ACC; None for the classical ACC."""
+        return None if self.acc == "classical" else Grid.load(self.acc)
+
+    def acc_checkpoint(self, runs_root: Path, weather: str, seed: int | str) -> str:
+        """The ``agent.acc_checkpoint`` of a run: the learned ACC of its weather and seed, or null."""
+        acc_grid = self.acc_grid
+        if acc_grid is None:
+            return "null"
+        return str(acc_dir((runs_root / acc_grid.name).resolve(), weather, seed) / "checkpoints" / "best.pt")
 
     @classmethod
     def load(cls, path: str | Path) -> PopulationGrid:
@@ -87,7 +119,10 @@ class PopulationGrid:
         data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
         return presets.build(cls, data, "population grid")
 
-    def run_overrides(self, weather: str, seed: int) -> list[str]:
+    def run_overrides(self, weather: str, seed: int | str, runs_root: Path | None = None) -> list[str]:
+        """One run's overrides; without ``runs_root``, on the classical ACC (to check them before the
+        learned ACC exists)."""
+        checkpoint = "null" if runs_root is None else self.acc_checkpoint(runs_root, weather, seed)
         return [
             "agent=acca",
             "driver=population",
@@ -96,37 +131,58 @@ class PopulationGrid:
             f"weather={weather}",
             f"seed={seed}",
             "agent.use_belief=true",
+            f"agent.acc_checkpoint={checkpoint}",
             *self.overrides,
         ]
 
 
-def train_command(grid: PopulationGrid, root: Path, force: bool) -> list[str]:
-    """The one training sweep, as ``dqn-btom-train`` arguments."""
-    base = [o for o in grid.run_overrides("W", 0) if not o.startswith(("weather=", "seed="))]
-    return [
-        "-m",
-        *base,
-        f"weather={','.join(grid.weathers)}",
-        f"seed={','.join(str(s) for s in grid.seeds)}",
-        f"threads={grid.threads}",
-        "progress=false",
-        f"reuse={str(not force).lower()}",
-        "hydra/launcher=local",
-        f"hydra.launcher.n_jobs={grid.jobs}",
-        f"hydra.sweep.dir={root / 'acca'}",
-        "hydra.sweep.subdir=" + RUN.format(weather="${hydra:runtime.choices.weather}", seed="${seed}"),
-    ]
+def train_commands(grid: PopulationGrid, runs_root: Path, force: bool) -> list[list[str]]:
+    """The training sweeps, as ``dqn-btom-train`` arguments: one per weather (a learned ACC's checkpoint
+    is the weather's own, which a sweep over weathers cannot name), run side by side with a share of the
+    jobs each. The ACC stage of the ``acc`` grid, if any, comes before them (always ``reuse=true``: it
+    is that grid's, retrained by its own ``--force``)."""
+    root = (runs_root / grid.name).resolve()
+    jobs = max(1, grid.jobs // len(grid.weathers))
+    commands = []
+    for weather in grid.weathers:
+        base = [o for o in grid.run_overrides(weather, "${seed}", runs_root) if not o.startswith("seed=")]
+        commands.append(
+            [
+                "-m",
+                *base,
+                f"seed={','.join(str(s) for s in grid.seeds)}",
+                f"threads={grid.threads}",
+                "progress=false",
+                f"reuse={str(not force).lower()}",
+                "hydra/launcher=local",
+                f"hydra.launcher.n_jobs={jobs}",
+                f"hydra.sweep.dir={root / 'acca'}",
+                "hydra.sweep.subdir=" + RUN.format(weather=weather, seed="${seed}"),
+            ]
+        )
+    return commands
+
+
+def acc_command(grid: PopulationGrid, runs_root: Path) -> list[str] | None:
+    """The ``acc`` grid's ACC sweep (None for the classical ACC)."""
+    acc_grid = grid.acc_grid
+    if acc_grid is None:
+        return None
+    return reproduce.train_commands(acc_grid, (runs_root / acc_grid.name).resolve(), force=False)[0]
 
 
 # ------------------------------------------------------------------------------ evaluation
-def evaluate_cell(grid: PopulationGrid, root: Path, weather: str, seed: int, threads: int) -> dict[str, Any]:
+def evaluate_cell(
+    grid: PopulationGrid, runs_root: Path, weather: str, seed: int, threads: int
+) -> dict[str, Any]:
     """Every held-out driver in one weather, for the assistant of one seed and the baselines."""
     import torch
 
     from dqn_btom.pipeline.train import load_agent
 
     torch.set_num_threads(threads)
-    _, plan = builder.compose_plan(grid.run_overrides(weather, seed))
+    root = (runs_root / grid.name).resolve()
+    _, plan = builder.compose_plan(grid.run_overrides(weather, seed, runs_root))
     config = plan.env_config
     floor, ceiling, step = config.gap_floor, config.gap_max, config.gap_step
     agent = load_agent(
@@ -139,54 +195,64 @@ def evaluate_cell(grid: PopulationGrid, root: Path, weather: str, seed: int, thr
     }
     held = config.driver.held_out_drivers()
     start = seed + SEEDS.metrics
+    steady = [Drive(d, grid.eval_episodes, start + i) for i, d in enumerate(held)]
 
-    def metrics(env: ACCAEnv, act: Any, index: int) -> dict[str, Any]:
-        records = drive(env, act, held[index], grid.eval_episodes, start + index)
-        return {"driver": held[index].name, **drive_metrics(records, config.interval, floor, ceiling)}
+    def metrics(envs: list[ACCAEnv], act: Any) -> list[dict[str, Any]]:
+        rows = drive_many(envs, act, steady)
+        return [
+            {"driver": d.name, **drive_metrics(r, config.interval, floor, ceiling)}
+            for d, r in zip(held, rows, strict=True)
+        ]
 
-    env = ACCAEnv(config)
-    out: dict[str, Any] = {"weather": weather, "seed": seed, "drivers": _describe(env, held)}
-    out["steady"] = {
-        name: [metrics(env, act, i) for i in range(len(held))] for name, act in assistants.items()
-    }
+    envs = envs_for(config, len(held))
+    out: dict[str, Any] = {"weather": weather, "seed": seed, "drivers": _describe(envs[0], held)}
+    out["steady"] = {name: metrics(envs, act) for name, act in assistants.items()}
     keep = FixedGapAssistant().act
     for gap in grid.fixed_steps:  # a production ACC's step: set once, never changed
-        fixed = ACCAEnv(replace(config, initial_set_gap=min(max(gap, floor), ceiling)))
-        out["steady"][f"fixed_{gap:g}"] = [metrics(fixed, keep, i) for i in range(len(held))]
+        fixed = envs_for(replace(config, initial_set_gap=min(max(gap, floor), ceiling)), len(held))
+        out["steady"][f"fixed_{gap:g}"] = metrics(fixed, keep)
 
     variants = {
-        name: ACCAEnv(replace(config, belief=BeliefConfig(**keys))) for name, keys in grid.beliefs.items()
+        name: envs_for(replace(config, belief=BeliefConfig(**keys)), len(held))
+        for name, keys in grid.beliefs.items()
     }
     greedy = assistants["belief_greedy"]
     for name, variant in variants.items():
-        out["steady"][f"belief_greedy:{name}"] = [metrics(variant, greedy, i) for i in range(len(held))]
+        out["steady"][f"belief_greedy:{name}"] = metrics(variant, greedy)
     drives = {
         **{f"belief_greedy:{n}": (v, greedy) for n, v in variants.items()},
-        "oracle": (env, assistants["oracle"]),  # told of the change at once: the action set's ceiling
-        "dqn_belief": (env, assistants["dqn_belief"]),
+        "oracle": (envs, assistants["oracle"]),  # told of the change at once: the action set's ceiling
+        "dqn_belief": (envs, assistants["dqn_belief"]),
     }
     out["changes"] = {
         name: _change_drives(grid, held, e, act, start + 1000) for name, (e, act) in drives.items()
     }
     if seed == grid.seeds[0]:
-        first, second = (next(d for d in held if d.name == n) for n in TRACE)
-        change = Change(second, grid.change_after)
-        trace = drive(env, assistants["dqn_belief"], first, grid.change_episodes, start + 5000, change)
-        out["trace"] = {"driver": TRACE[0], "then": TRACE[1], "after": grid.change_after, "records": trace}
+        out["trace"] = _trace(grid, envs[0], held, assistants["dqn_belief"], start + 5000)
     return runs.finite(out)
 
 
+def _trace(grid: PopulationGrid, env: ACCAEnv, held: Sequence[Any], act: Any, seed: int) -> dict[str, Any]:
+    """The drive the trace figure shows: ``TRACE[0]`` drives, ``TRACE[1]`` takes over unannounced."""
+    first, second = (next(d for d in held if d.name == n) for n in TRACE)
+    records = drive(env, act, first, grid.change_episodes, seed, Change(second, grid.change_after))
+    return {"driver": TRACE[0], "then": TRACE[1], "after": grid.change_after, "records": records}
+
+
 def _change_drives(
-    grid: PopulationGrid, held: Sequence[Any], env: ACCAEnv, act: Any, seed: int
+    grid: PopulationGrid, held: Sequence[Any], envs: list[ACCAEnv], act: Any, seed: int
 ) -> list[dict[str, Any]]:
     """Each held-out driver, then (unannounced) the one half the range of preferred gaps away."""
-    by_gap = sorted(range(len(held)), key=lambda i: env.driver_preference(held[i]))
+    by_gap = sorted(range(len(held)), key=lambda i: envs[0].driver_preference(held[i]))
+    pairs = [(first, by_gap[(k + len(by_gap) // 2) % len(by_gap)]) for k, first in enumerate(by_gap)]
+    drives = [
+        Drive(held[first], grid.change_episodes, seed + first, Change(held[second], grid.change_after))
+        for first, second in pairs
+    ]
+    config = envs[0].config
     rows = []
-    for k, first in enumerate(by_gap):
-        second = by_gap[(k + len(by_gap) // 2) % len(by_gap)]
-        change = Change(held[second], grid.change_after)
-        records = drive(env, act, held[first], grid.change_episodes, seed + first, change)
-        row = change_metrics(records, grid.change_after, env.config.gap_floor, env.config.gap_max)
+    for (first, second), records in zip(pairs, drive_many(envs, act, drives), strict=True):
+        row = change_metrics(records, grid.change_after, config.gap_floor, config.gap_max)
         rows.append({"driver": held[first].name, "then": held[second].name, **row})
     return rows
 
@@ -202,21 +268,29 @@ def reproduce_population(grid: PopulationGrid, runs_root: Path, results: Path, f
 
     root = (runs_root / grid.name).resolve()
     started = time.perf_counter()
-    args = train_command(grid, root, force)
-    command = "dqn-btom-train " + shlex.join(args)
-    progress = GridProgress([stage_of(args)])
-    print(f"{progress.total} runs, {grid.jobs} at a time\n$ {command}", flush=True)
-    _run_sweep(args, lambda line: progress.run_ended(0, line))
+    commands = []
+    acc = acc_command(grid, runs_root)
+    if acc is not None:
+        commands.append("dqn-btom-train " + shlex.join(acc))
+        progress = GridProgress([stage_of(acc)])
+        print(f"the ACC ({grid.acc}'s, reused where trained): {progress.total} runs\n$ {commands[-1]}")
+        reproduce._run_sweep(acc, lambda line: progress.run_ended(0, line))
+    sweeps = train_commands(grid, runs_root, force)
+    commands += ["dqn-btom-train " + shlex.join(args) for args in sweeps]
+    progress = GridProgress([stage_of(args) for args in sweeps])
+    print(f"\nthe assistants: {progress.total} runs, {grid.jobs} at a time", flush=True)
+    print("\n".join(f"$ {command}" for command in commands[-len(sweeps) :]), flush=True)
+    reproduce.run_sweeps_side_by_side(sweeps, progress)
     cells = [(w, s) for w in grid.weathers for s in grid.seeds]
     print(f"\nevaluating {len(cells)} assistants on the held-out drivers, with the baselines", flush=True)
     results_cells = Parallel(n_jobs=grid.jobs)(
-        delayed(evaluate_cell)(grid, root, w, s, grid.threads) for w, s in cells
+        delayed(evaluate_cell)(grid, runs_root, w, s, grid.threads) for w, s in cells
     )
     wall = time.perf_counter() - started
     meta = {
         "grid": asdict(grid),
         "runs": str(root),
-        "commands": [command],
+        "commands": commands,
         "wall_time_s": wall,
         "machine": machine.describe(),
         "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -233,7 +307,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--grid", default="experiments/population.yaml", help="the grid YAML file")
     parser.add_argument("--runs", default="runs/reproduce", help="where the run folders go")
     parser.add_argument("--results", default="results/population", help="where the table and figures go")
-    parser.add_argument("--force", action="store_true", help="retrain every run")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="retrain every assistant (the ACCs are the acc grid's: its own --force retrains them)",
+    )
     parser.add_argument("--report-only", action="store_true", help="rewrite the results from the last cells")
     args = parser.parse_args(argv)
     try:

@@ -11,12 +11,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
 
+from dqn_btom.dqn.lockstep import LockstepPerception
 from dqn_btom.drivers import DriverConfig
-from dqn_btom.envs.acca import ACCAEnv
+from dqn_btom.envs.acc_policies import LearnedACC
+from dqn_btom.envs.acca import ACCAConfig, ACCAEnv
 
 Policy = Callable[[Any, dict[str, Any]], int]
 
@@ -65,6 +68,41 @@ def drive(
                 }
             )
     return records
+
+
+@dataclass(frozen=True)
+class Drive:
+    """What :func:`drive` drives: a driver's run of ``episodes`` episodes from ``seed``, maybe a change."""
+
+    driver: DriverConfig
+    episodes: int
+    seed: int
+    change: Change | None = None
+
+
+def envs_for(config: ACCAConfig, drives: int) -> list[ACCAEnv]:
+    """Envs of ``config`` for :func:`drive_many`: one where the ACC is the classical one (its drives run
+    one after another), one per drive where it is a learned one (they run side by side)."""
+    return [ACCAEnv(config) for _ in range(drives if config.acc_checkpoint else 1)]
+
+
+def drive_many(envs: Sequence[ACCAEnv], act: Policy, drives: Sequence[Drive]) -> list[list[dict[str, Any]]]:
+    """:func:`drive` for every drive. On one env they run one after another; on one env each, side by
+    side, and the learned ACCs' decisions are taken in batched rounds across them (``LockstepPerception``;
+    ~3 ms for a round of 24 frames against ~27 ms one by one): the same drives as alone, up to the
+    float rounding of a batched forward pass."""
+    if len(envs) == 1 or not isinstance(envs[0].acc, LearnedACC):
+        return [drive(envs[0], act, d.driver, d.episodes, d.seed, d.change) for d in drives]
+    if len(envs) < len(drives):
+        raise ValueError(f"drive_many: {len(drives)} drives side by side need as many envs, got {len(envs)}")
+    lockstep = LockstepPerception(envs[0].acc.agent)
+    for env in envs:
+        env.acc.decide_through(lockstep)
+    jobs = [
+        partial(drive, env, act, d.driver, d.episodes, d.seed, d.change)
+        for env, d in zip(envs, drives, strict=False)
+    ]
+    return lockstep.run(jobs)
 
 
 def settled_at(

@@ -24,8 +24,7 @@ def _num(value: float, digits: int = 2, percent: bool = False) -> str:
 INTRO = """One ACCA per weather and seed (DQN, pixels + belief with the change detector) trained on
 drivers drawn from the population (`dqn_btom/conf/driver/population.yaml`), evaluated on 24 held-out
 drivers it never met, 25 minutes of driving each from the 5 s initial set gap and a uniform belief.
-**The ACC in the car is the classical one**: this grid has not been run on the learned ACC (how that
-one serves the two paper drivers is in `results/README.md`). Success: the share of 10 s intervals
+{acc} Success: the share of 10 s intervals
 without an intervention, mean ± std over seeds of the held-out mean. Settled: from the first
 interval on which the set gap stays within the driver's tolerance of the legal gap nearest their
 preference; the belief settled: the same for the belief's mean (what the mental model needs,
@@ -59,6 +58,14 @@ def _assistant_rows(summary: dict[str, Any]) -> list[str]:
     return lines
 
 
+ACCS = {
+    "learned": "**The ACC in the car is the learned one**: the paper grid's pixel ACC of the same weather "
+    "and seed (`make reproduce`), through its shield, trains and serves every assistant here.",
+    "classical": "**The ACC in the car is the classical one** (`acc: classical`): how the learned ACC "
+    "serves the two paper drivers is in `results/README.md`.",
+}
+
+
 def _change_rows(summary: dict[str, Any]) -> list[str]:
     lines = []
     for row in summary["changes"]:
@@ -76,7 +83,8 @@ def _paper_grid_rows(summary: dict[str, Any]) -> list[str]:
         "",
         "## The cost of one assistant for all: the paper grid's per-driver assistants",
         "",
-        "| weather | driver | per-driver DQN (paper grid, classical ACC) | one for all | oracle |",
+        f"| weather | driver | per-driver DQN (paper grid, {summary.get('acc', 'classical')} ACC) "
+        "| one for all | oracle |",
         "|---|---|---|---|---|",
     ]
     for row in summary["paper_grid"]:
@@ -96,7 +104,7 @@ def page(summary: dict[str, Any]) -> str:
         "Written by `make reproduce-population` from `summary.json`; do not edit by hand. "
         f"Machine: {summary.get('machine', '?')}; wall time {wall:.1f} min.",
         "",
-        INTRO,
+        INTRO.format(acc=ACCS[summary.get("acc", "classical")]),
         "",
         "| weather | assistant | success | of the oracle | worst driver (of its oracle) | interventions / h "
         "| interventions to settle: median, ≤ 5 | minutes to settle (median) "

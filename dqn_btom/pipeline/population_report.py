@@ -79,7 +79,13 @@ def _change(variant: str, mine: Sequence[dict[str, Any]], steady: dict[str, Any]
     }
 
 
-def summarise(cells: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def acc_of(meta: dict[str, Any]) -> str:
+    """The ACC the grid drove: ``learned`` or ``classical`` (a grid from before the ``acc`` key drove
+    the classical one)."""
+    return "classical" if meta.get("grid", {}).get("acc", "classical") == "classical" else "learned"
+
+
+def summarise(cells: Sequence[dict[str, Any]], acc: str = "classical") -> dict[str, Any]:
     """Per weather and assistant: the held-out drivers' mean (over seeds: mean ± std), and the rest."""
     weathers = sorted({c["weather"] for c in cells}, key=[c["weather"] for c in cells].index)
     assistants, changes, per_driver, best_fixed = [], [], {}, {}
@@ -104,19 +110,21 @@ def summarise(cells: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "best_fixed": best_fixed,
         "changes": changes,
         "per_driver": per_driver,
-        "paper_grid": _paper_grid(per_driver),
+        "acc": acc,
+        "paper_grid": _paper_grid(per_driver, acc),
     }
 
 
-def _paper_grid(per_driver: dict[str, Any]) -> list[dict[str, Any]]:
-    """The paper grid's per-driver assistants (on the classical ACC) beside the one for all, where the
-    paper grid's ``results/summary.json`` is there."""
+def _paper_grid(per_driver: dict[str, Any], acc: str) -> list[dict[str, Any]]:
+    """The paper grid's per-driver assistants on the same ACC (``learned``: each on the learned ACC of
+    its weather and seed, as here) beside the one for all, where the paper grid's
+    ``results/summary.json`` is there."""
     if not PAPER_RESULTS.is_file():
         return []
     ablations = json.loads(PAPER_RESULTS.read_text()).get("ablations", [])
     out = []
     for row in ablations:
-        if row["acc"] != "classical" or row["assistant"] != "dqn_belief" or row["weather"] not in per_driver:
+        if row["acc"] != acc or row["assistant"] != "dqn_belief" or row["weather"] not in per_driver:
             continue
         here = per_driver[row["weather"]]
         if row["driver"] in here["drivers"]:
@@ -184,7 +192,7 @@ def targets(summary: dict[str, Any]) -> list[dict[str, Any]]:
 
 def write(meta: dict[str, Any], cells: Sequence[dict[str, Any]], results: Path) -> dict[str, Any]:
     results.mkdir(parents=True, exist_ok=True)
-    summary = {**meta, **summarise(cells)}
+    summary = {**meta, **summarise(cells, acc_of(meta))}
     summary["targets"] = targets(summary)
     summary["held_out"] = {c["weather"]: c["drivers"] for c in cells if c["seed"] == cells[0]["seed"]}
     (results / "summary.json").write_text(json.dumps(runs.finite(summary), indent=2))

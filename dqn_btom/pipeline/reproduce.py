@@ -25,6 +25,7 @@ import json
 import shlex
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
@@ -206,6 +207,26 @@ def _run_sweep(args: Sequence[str], on_run_end: Callable[[str], str]) -> None:
                 print(on_run_end(line), flush=True)
     if child.returncode:
         raise subprocess.CalledProcessError(child.returncode, command)
+
+
+def run_sweeps_side_by_side(sweeps: Sequence[Sequence[str]], progress: GridProgress) -> None:
+    """Run the sweeps at once, each through :func:`_run_sweep` in a thread; the first failure is
+    raised once all have stopped."""
+    errors: list[BaseException] = []
+
+    def one(stage: int, args: Sequence[str]) -> None:
+        try:
+            _run_sweep(args, lambda line: progress.run_ended(stage, line))
+        except subprocess.CalledProcessError as error:
+            errors.append(error)
+
+    threads = [threading.Thread(target=one, args=(i, a)) for i, a in enumerate(sweeps)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    if errors:
+        raise errors[0]
 
 
 def headline(summary: dict[str, Any]) -> list[str]:

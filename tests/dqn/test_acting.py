@@ -101,3 +101,14 @@ def test_exploring_acts_with_the_online_net_as_it_is_after_each_update():
         a.update(image_batch(seed))
         online = [int(np.argmax(q_of_the_network(a.online, o))) for o in obs]
         assert [a.act(o) for o in obs] == online
+
+
+def test_perceiving_many_in_one_batch_gives_each_observation_what_perceiving_it_alone_does():
+    config = DQNConfig(network=CNN, aux_weight=1.0, policy_ema=0.5)
+    a = DQNAgent(IMAGES, gym.spaces.Discrete(3), config, 100, seed=2, aux_outputs=2)
+    batch = image_batch(seed=3).obs
+    singles = [{k: v[i] for k, v in batch.items()} for i in range(5)]
+    for (q, aux), one in zip(a.perceive_many(singles), singles, strict=True):
+        alone_q, alone_aux = a.perceive(one)
+        np.testing.assert_allclose(q, alone_q, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(aux, alone_aux, rtol=1e-5, atol=1e-6)

@@ -1,6 +1,7 @@
 """The population pipeline: its grid refuses bad input in one line before any folder exists, the
 measures of a drive (settling, a change flagged) count what they say, and the page reports the rows."""
 
+import json
 import math
 
 import pytest
@@ -163,3 +164,95 @@ def test_the_summary_compares_with_the_oracle_and_the_best_fixed_step():
     assert not met["success >= 95% of the oracle's (held-out mean)"]
     page = population_page.page({**summary, "machine": "m", "wall_time_s": 60.0})
     assert "best fixed step (2.8 s)" in page and "fixed_1.5" not in page
+
+
+# ------------------------------------------------------------------------------ the learned ACC
+def test_each_run_drives_the_acc_grids_learned_acc_of_its_own_weather_and_seed(tmp_path):
+    grid = PopulationGrid.load("experiments/population.yaml")
+    assert grid.acc == "experiments/paper.yaml"
+    runs_root = tmp_path / "runs"
+    sweeps = population.train_commands(grid, runs_root, force=False)
+    assert len(sweeps) == len(grid.weathers)  # a sweep per weather: the checkpoint names the weather
+    for weather, sweep in zip(grid.weathers, sweeps, strict=True):
+        (checkpoint,) = [a for a in sweep if a.startswith("agent.acc_checkpoint=")]
+        expected = (
+            runs_root.resolve() / "paper" / "acc" / f"{weather}-seed${{seed}}" / "checkpoints" / "best.pt"
+        )
+        assert checkpoint == f"agent.acc_checkpoint={expected}"
+        assert "hydra.launcher.n_jobs=1" in sweep  # side by side: the two jobs shared between them
+    acc = population.acc_command(grid, runs_root)
+    assert "agent=acc" in acc and "reuse=true" in acc  # the paper grid's ACC stage, never retrained here
+    assert f"hydra.sweep.dir={runs_root.resolve() / 'paper' / 'acc'}" in acc
+    classical = PopulationGrid(acc="classical")
+    assert population.acc_command(classical, runs_root) is None
+    assert "agent.acc_checkpoint=null" in classical.run_overrides("clear_noon", 0, runs_root)
+
+
+@pytest.mark.parametrize(
+    ("acc", "message"),
+    [("experiments/nothing.yaml", "grid file experiments/nothing.yaml not found"), ("quick", "not found")],
+)
+def test_an_acc_grid_that_is_not_there_fails_in_one_line(acc, message):
+    with pytest.raises(ValueError, match=message):
+        PopulationGrid(acc=acc)
+
+
+def test_an_acc_grid_without_the_weather_or_seed_fails_in_one_line(tmp_path):
+    paper = tmp_path / "paper.yaml"
+    paper.write_text(
+        "name: p\nexperiment: paper\nseeds: [0]\nweathers: [clear_noon]\ndrivers: [aggressive]\n"
+    )
+    with pytest.raises(ValueError, match="trains no ACC for wet_sunset, 1, 2"):
+        PopulationGrid(acc=str(paper))
+
+
+def test_drives_side_by_side_on_a_learned_acc_are_the_drives_one_after_another_in_batched_rounds(tmp_path):
+    from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, train
+    from dqn_btom.drivers import DriverConfig
+    from dqn_btom.envs import ACCEnv
+    from dqn_btom.envs.acca import ACCAConfig, ACCAEnv
+    from dqn_btom.pipeline.population_eval import Drive, drive_many, envs_for
+
+    train(
+        ACCEnv,
+        DQNConfig(batch_size=4, learning_starts=20, aux_weight=1.0, network=NetworkConfig(width=8)),
+        TrainConfig(total_timesteps=40, eval_episodes=1, threads=1),
+        tmp_path,
+    )
+    for shield in (True, False):  # the shield perceives, the unshielded ACC acts: both batched
+        config = ACCAConfig.from_mapping(
+            {
+                "acc_checkpoint": str(tmp_path / "checkpoints" / "last.pt"),
+                "acc_shield": {"enabled": shield},
+                "interval": 4.0,
+                "max_steps": 2,
+            }
+        )
+        drivers = [DriverConfig(name=f"d{k}", preferred_gap=1.5 + k) for k in range(3)]
+        drives = [Drive(d, 1 + k % 2, 10 + k) for k, d in enumerate(drivers)]
+        envs = envs_for(config, len(drives))
+        assert len(envs) == 3 and len(envs_for(ACCAConfig(), 3)) == 1  # one env where the ACC is classical
+        together = drive_many(envs, lambda obs, info: 2, drives)
+        lockstep = envs[0].acc._decider
+        assert 0 < lockstep.rounds < lockstep.requests  # decisions were taken in batches
+        alone = [drive_many([ACCAEnv(config)], lambda obs, info: 2, [d])[0] for d in drives]
+        assert together == alone
+
+
+@pytest.mark.parametrize("acc", ["learned", "classical"])
+def test_the_per_driver_assistants_compared_are_the_paper_grids_on_the_same_acc(tmp_path, monkeypatch, acc):
+    paper = tmp_path / "summary.json"
+    rows = [
+        {"acc": a, "assistant": "dqn_belief", "weather": "clear_noon", "driver": "a", "success_rate": rate}
+        for a, rate in (("learned", 0.61), ("classical", 0.73))
+    ]
+    paper.write_text(json.dumps({"ablations": rows}))
+    monkeypatch.setattr(population_report, "PAPER_RESULTS", paper)
+    meta = {"grid": {"acc": "experiments/paper.yaml" if acc == "learned" else "classical"}}
+    summary = population_report.summarise([_cell(0, 0.6)], population_report.acc_of(meta))
+    (row,) = summary["paper_grid"]
+    assert row["per_driver_dqn"] == (0.61 if acc == "learned" else 0.73)
+    page = population_page.page({**summary, "targets": [], "machine": "m", "wall_time_s": 60.0})
+    assert f"The ACC in the car is the {acc} one" in page
+    assert f"per-driver DQN (paper grid, {acc} ACC)" in page
+    assert population_report.acc_of({}) == "classical"  # a grid from before the acc key

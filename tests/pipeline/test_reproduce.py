@@ -141,3 +141,28 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
     assert again.stdout.count("reused") == len(metrics) == 2 + 8 + 4
     assert [p.stat().st_mtime_ns for p in metrics] == stamps
     assert (results / "table1.csv").read_text() == table
+
+
+def test_sweeps_side_by_side_all_run_and_the_first_failure_is_raised_after_they_stop(monkeypatch):
+    import threading
+
+    from dqn_btom.pipeline import reproduce
+    from dqn_btom.pipeline.progress import GridProgress, Stage
+
+    both = threading.Barrier(2, timeout=10)  # each sweep waits for the other: they must run at once
+    finished = []
+
+    def sweep(args, on_run_end):
+        both.wait()
+        if args[0] == "bad":
+            raise subprocess.CalledProcessError(3, args)
+        threading.Event().wait(0.05)  # ends after the bad one failed
+        on_run_end("run x finished in 1 s")
+        finished.append(args[0])
+
+    monkeypatch.setattr(reproduce, "_run_sweep", sweep)
+    progress = GridProgress([Stage(1, 1, 1), Stage(1, 1, 1)])
+    with pytest.raises(subprocess.CalledProcessError) as error:
+        reproduce.run_sweeps_side_by_side([["bad"], ["good"]], progress)
+    assert error.value.returncode == 3
+    assert finished == ["good"] and progress.done == 1  # the good sweep ran to its end
