@@ -112,3 +112,13 @@ def test_perceiving_many_in_one_batch_gives_each_observation_what_perceiving_it_
         alone_q, alone_aux = a.perceive(one)
         np.testing.assert_allclose(q, alone_q, rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(aux, alone_aux, rtol=1e-5, atol=1e-6)
+
+
+def test_perceiving_many_vectors_without_an_auxiliary_head():
+    space = gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+    config = DQNConfig(network=NetworkConfig(backbone="mlp", mlp_layers=(8,)))
+    a = DQNAgent(space, gym.spaces.Discrete(2), config, 100, seed=0)
+    vectors = [np.full(4, v, np.float32) for v in (-0.5, 0.1, 0.9)]
+    for (q, aux), one in zip(a.perceive_many(vectors), vectors, strict=True):
+        np.testing.assert_allclose(q, a.perceive(one)[0], rtol=1e-5, atol=1e-6)
+        assert aux is None

@@ -64,11 +64,17 @@ def test_a_failing_job_stops_the_others_and_its_error_is_raised():
 
     def failing():
         lockstep.perceive(1.0)
+        threading.Event().wait(0.05)  # the others are waiting for the next round when it breaks
         raise RuntimeError("the drive broke")
+
+    def slow():  # between two requests when the drive breaks: the round cannot close yet
+        while True:
+            lockstep.perceive(3.0)
+            threading.Event().wait(0.1)
 
     endless = lambda: [lockstep.perceive(2.0) for _ in iter(int, 1)]  # noqa: E731 - never ends alone
     with pytest.raises(RuntimeError, match="the drive broke"):
-        lockstep.run([endless, failing, endless])
+        lockstep.run([endless, failing, slow])
     assert lockstep.run([asking(lockstep, 0, 2)]) == [[0.0, 2.0]]  # usable again afterwards
 
 
@@ -77,5 +83,25 @@ def test_outside_a_run_a_request_is_answered_at_once_and_acting_is_greedy_only()
     lockstep = LockstepPerception(agent)
     assert lockstep.act(3.0) == 0 and lockstep.act(-3.0) == 1
     assert agent.batches == []  # answered one by one, not in a round
-    with pytest.raises(ValueError, match="greedily only"):
+    with pytest.raises(ValueError, match=r"^LockstepPerception acts greedily only \(eval_mode=True\)$"):
         lockstep.act(1.0, eval_mode=False)
+
+
+def test_of_several_failing_jobs_the_first_jobs_error_is_raised():
+    lockstep = LockstepPerception(Doubling())
+
+    def late():
+        threading.Event().wait(0.05)
+        raise ValueError("job 0")
+
+    def early():
+        raise KeyError("job 1")  # fails first in time, but is the later job
+
+    with pytest.raises(ValueError, match="job 0"):
+        lockstep.run([late, early])
+
+
+def test_a_run_inside_a_run_is_refused():
+    lockstep = LockstepPerception(Doubling())
+    with pytest.raises(RuntimeError, match=r"^LockstepPerception.run is already running$"):
+        lockstep.run([lambda: lockstep.run([])])
