@@ -5,6 +5,7 @@ time left from what the finished runs cost, weighted by each run's planned updat
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -58,15 +59,17 @@ class GridProgress:
         self.done_weight = 0.0  # of every run that ended
         self.trained_weight = 0.0  # of the runs that trained (a reused run costs nothing)
         self.started = time.perf_counter()
+        self._lock = threading.Lock()  # sweeps side by side count their runs from their own threads
 
     def run_ended(self, stage: int, line: str) -> str:
         """Count one run of ``stages[stage]`` that printed ``line``; returns the overall line."""
         weight = self.stages[stage].weight
-        self.done += 1
-        self.done_weight += weight
-        if FINISHED in line:
-            self.trained_weight += weight
-        return self.status()
+        with self._lock:
+            self.done += 1
+            self.done_weight += weight
+            if FINISHED in line:
+                self.trained_weight += weight
+            return self.status()
 
     def status(self) -> str:
         elapsed = time.perf_counter() - self.started

@@ -122,3 +122,5 @@ def test_perceiving_many_vectors_without_an_auxiliary_head():
     for (q, aux), one in zip(a.perceive_many(vectors), vectors, strict=True):
         np.testing.assert_allclose(q, a.perceive(one)[0], rtol=1e-5, atol=1e-6)
         assert aux is None
+    ((q, aux),) = a.perceive_many(vectors[:1])  # a batch of one (the last drive still running)
+    np.testing.assert_allclose(q, a.perceive(vectors[0])[0], rtol=1e-5, atol=1e-6)

@@ -136,6 +136,32 @@ def test_with_an_affordance_head_the_td_target_reads_the_online_perception():
     assert metrics["losses/td_loss"] == pytest.approx(expected, rel=1e-5)
 
 
+def test_with_an_affordance_head_advantage_learning_reads_the_online_perception_of_the_state():
+    """-alpha (V'(s) - Q'(s, a)) by the target's head on the online net's affordances of s."""
+    network = NetworkConfig(width=4, entry_blocks=1, hidden=16, head=AFFORDANCES)
+    config = DQNConfig(gamma=0.5, aux_weight=1.0, action_gap=0.5, huber_delta=100.0, network=network)
+    agent = DQNAgent(SPACE, gym.spaces.Discrete(4), config, total_timesteps=100, seed=0, aux_outputs=2)
+    torch.manual_seed(1)
+    with torch.no_grad():  # a target head that disagrees with the online one about the best action
+        for p in agent.target.parameters():
+            p.add_(torch.randn_like(p))
+    x, nxt = obs(8, 1), obs(8, 2)
+    action = np.arange(8) % 4
+    batch = Batch(x, action, np.ones(8, np.float32), nxt, np.zeros(8, bool), np.full(8, 0.5, np.float32),
+                  extras={"aux_targets": np.zeros((8, 2), np.float32)})  # fmt: skip
+    rows = torch.arange(8)
+    with torch.no_grad():
+        next_inputs, _ = agent.online.head_inputs(tensors(nxt))
+        vanilla = 1.0 + 0.5 * agent.target.head(next_inputs).max(dim=1).values
+        inputs, _ = agent.online.head_inputs(tensors(x))
+        here = agent.target.head(inputs)
+        gap = here.max(dim=1).values - here[rows, torch.from_numpy(action)]
+        q = agent.online.head(inputs)[rows, torch.from_numpy(action)]
+    assert (gap > 1e-3).sum() >= 3  # some non-greedy actions: the gap matters
+    expected = torch.nn.functional.huber_loss(q, vanilla - 0.5 * gap, delta=100.0).item()
+    assert agent.update(batch)["losses/td_loss"] == pytest.approx(expected, rel=1e-5)
+
+
 def test_the_auxiliary_loss_is_the_mean_squared_error_over_the_rows_under_their_own_goal():
     prediction = torch.tensor([[1.0, 2.0], [0.0, 0.0], [3.0, -1.0]])
     targets = np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 1.0]], np.float32)

@@ -266,17 +266,82 @@ def test_the_credible_interval_holds_its_mass():
 
 
 @pytest.mark.parametrize(
-    "config",
+    ("config", "message"),
     [
-        {"hazard": 1.0},
-        {"hazard": -0.1},
-        {"hazard": float("nan")},
-        {"change_threshold": -1.0},
-        {"change_threshold": float("inf")},
-        {"drift": float("nan")},
+        ({"hazard": 1.0}, "belief hazard must lie in [0, 1), got 1.0"),
+        ({"hazard": -0.1}, "belief hazard must lie in [0, 1), got -0.1"),
+        ({"hazard": float("nan")}, "belief.hazard must be finite, got nan"),
+        ({"change_threshold": -1.0}, "belief change_threshold must be a finite number >= 0, got -1.0"),
+        ({"change_threshold": float("inf")}, "belief.change_threshold must be finite, got inf"),
+        ({"drift": float("nan")}, "belief.drift must be finite, got nan"),
     ],
 )
-def test_bad_change_settings_fail_in_one_line(config):
-    with pytest.raises(ValueError) as error:
+def test_bad_change_settings_fail_in_one_line(config, message):
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         BeliefConfig(**config)
-    assert "\n" not in str(error.value)
+
+
+def test_the_hazard_mixes_the_prior_in_with_weight_h():
+    belief = BeliefFilter(BeliefConfig(low=1.0, high=3.0, step=1.0, drift=0.0, hazard=0.1))
+    belief.update(np.log([0.7, 0.2, 0.1]))
+    belief.predict()  # b <- (1 - h) b + h prior
+    np.testing.assert_allclose(belief.probabilities, 0.9 * np.array([0.7, 0.2, 0.1]) + 0.1 / 3, rtol=1e-12)
+
+
+def test_the_detectors_restarted_belief_drifts_as_the_running_one_does():
+    # a threshold under one nat is a threshold too: the restarted belief still drifts with time
+    detector, plain = BeliefFilter(BeliefConfig(change_threshold=0.5)), BeliefFilter()
+    detector.predict()
+    plain.predict()
+    np.testing.assert_allclose(detector.detector_state()["fresh"], plain.log_belief, rtol=1e-12)
+    assert not np.allclose(plain.log_belief, plain._prior())  # the drift moved the uniform start
+
+
+def _weak_evidence_for_a_new_driver(belief):
+    """Thirty checks that pin the driver at 1 s, then checks that favour 3 s each by well under a nat:
+    only their sum over many checks reveals the change. Returns the flags of the second part."""
+    for _ in range(30):
+        belief.update(np.log([0.9, 0.05, 0.05]))
+    return [belief.update(np.log([0.3, 0.35, 0.4])) for _ in range(40)]
+
+
+def test_the_change_detector_adds_up_weak_evidence_before_it_flags():
+    config = BeliefConfig(low=1.0, high=3.0, step=1.0, drift=0.0, change_threshold=3.0)
+    flags = _weak_evidence_for_a_new_driver(BeliefFilter(config))
+    assert sum(flags) == 1 and 5 <= flags.index(True) <= 20  # measured: the 14th check
+    # a threshold below one nat flags the same change too, and sooner
+    low = BeliefConfig(low=1.0, high=3.0, step=1.0, drift=0.0, change_threshold=0.5)
+    assert True in _weak_evidence_for_a_new_driver(BeliefFilter(low))[: flags.index(True)]
+
+
+def test_the_change_detector_resumes_from_its_state_as_if_never_stopped():
+    config = BeliefConfig(low=1.0, high=3.0, step=1.0, drift=0.1, change_threshold=3.0)
+    running, resumed = BeliefFilter(config), BeliefFilter(config)
+    for _ in range(30):
+        running.predict()
+        running.update(np.log([0.9, 0.05, 0.05]))
+    running.update(np.log([0.3, 0.35, 0.4]))  # the detector's alternative is under way
+    resumed.log_belief = running.log_belief.copy()
+    resumed.load_detector_state(running.detector_state())
+    flags = {}
+    for name, belief in (("running", running), ("resumed", resumed)):
+        flags[name] = []
+        for _ in range(30):
+            belief.predict()
+            flags[name].append(belief.update(np.log([0.3, 0.35, 0.4])))
+    assert flags["running"] == flags["resumed"] and True in flags["running"]
+    np.testing.assert_array_equal(running.log_belief, resumed.log_belief)
+    assert running.changes == resumed.changes == 1
+
+
+def test_the_credible_interval_holds_ninety_percent_by_default():
+    belief = BeliefFilter(BeliefConfig(low=1.0, high=3.0, step=0.01))
+    belief.update(-0.5 * ((belief.grid - 2.0) / 0.1) ** 2)
+    assert belief.credible_interval() == belief.credible_interval(0.9)
+
+
+def test_the_credible_interval_ends_at_the_grid_when_rounding_leaves_its_mass_short_of_one():
+    belief = BeliefFilter(BeliefConfig(low=1.0, high=3.0, step=1.0))
+    belief.log_belief = np.log(np.full(3, (1.0 - 1e-12) / 3))  # sums to just under 1, as rounding may
+    assert np.cumsum(belief.probabilities)[-1] < 1.0
+    assert belief.credible_interval(1.0) == (1.0, 3.0)

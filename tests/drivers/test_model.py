@@ -1,10 +1,11 @@
+import math
 import re
 
 import numpy as np
 import pytest
 
 from dqn_btom import presets
-from dqn_btom.drivers import ACCELERATE, BRAKE, NONE, DriverModel, load_driver
+from dqn_btom.drivers import ACCELERATE, BRAKE, NONE, DriverConfig, DriverModel, load_driver
 from dqn_btom.world import load_weather
 
 CLEAR, WET = load_weather("clear_noon"), load_weather("wet_sunset")
@@ -169,3 +170,20 @@ def test_choices_stay_finite_at_extreme_gaps_row_by_row():
     np.testing.assert_allclose(
         p[:, [ACCELERATE, NONE, BRAKE]].diagonal(), 1.0, rtol=1e-4
     )  # far, right, close
+
+
+@pytest.mark.parametrize("field", ["tolerance", "preferred_gap", "rationality"])
+def test_a_driver_built_in_python_refuses_a_non_finite_field_by_name(field):
+    with pytest.raises(ValueError, match=f"^driver\\.{field} must be finite, got nan$"):
+        DriverConfig(**{field: float("nan")})
+
+
+def test_the_driver_sees_the_true_gap_times_its_log_normal_perception_error():
+    """perceived = gap * exp(sigma * eps), eps standard normal: the form the observer integrates over
+    (``action_likelihood``) and the one a release gap is drawn from."""
+    model = DriverModel(load_driver("conservative"), WET)
+    eps = np.random.default_rng(5).standard_normal()
+    assert model.perceive(3.0, np.random.default_rng(5)) == pytest.approx(3.0 * math.exp(model.sigma * eps))
+    release = model.sample_release_gap(np.random.default_rng(5))
+    assert release == pytest.approx(model.preferred_gap * math.exp(model.sigma * eps))
+    assert model.sigma > 0 and eps != 0

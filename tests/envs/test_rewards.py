@@ -160,3 +160,14 @@ def test_a_negative_or_non_finite_weight_is_refused_in_the_python_api(reward, wh
     why = "must be >= 0" if bad < 0 else "must be finite"
     with pytest.raises(ValueError, match=f"^{re.escape(where)}.alive {why}, got {bad}$"):
         reward(alive=bad)
+
+
+def test_an_interval_is_scored_by_the_gap_the_driver_handed_back_at_else_by_the_gap_at_its_end():
+    reward = ACCAReward()
+    outcome = {"intervened": True, "driver_zones": {Zone.GREEN}, "revealed_gap": 3.0, "collision": False,
+               "mean_speed": 10.0}  # fmt: skip
+    handed_back = reward.interval_terms(outcome, set_gap=5.0, gap_now=4.5)
+    assert handed_back["disagreement"] == pytest.approx(-2.0)  # |5.0 - 3.0|, the revealed preference
+    gave_up = reward.interval_terms({**outcome, "revealed_gap": None}, set_gap=5.0, gap_now=4.5)
+    assert gave_up["disagreement"] == pytest.approx(-0.5)  # |5.0 - 4.5|: the gap where it ended
+    assert handed_back["accepted"] == gave_up["accepted"] == 0.0
