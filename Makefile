@@ -32,7 +32,7 @@ format: $(STAMP)
 bench: $(STAMP)
 	$(VENV)/bin/dqn-btom-bench
 
-# Mutation testing of the core (docs/mutation.md): about 15 minutes on 2 cores, not part of `make test`.
+# Mutation testing of the core (docs/mutation.md): about 36 minutes on 2 cores (AMD EPYC), not part of `make test`.
 mutation: $(STAMP)
 	rm -rf mutants
 	OMP_NUM_THREADS=1 $(VENV)/bin/mutmut run --max-children 2

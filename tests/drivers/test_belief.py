@@ -294,7 +294,8 @@ def test_the_detectors_restarted_belief_drifts_as_the_running_one_does():
     detector.predict()
     plain.predict()
     np.testing.assert_allclose(detector.detector_state()["fresh"], plain.log_belief, rtol=1e-12)
-    assert not np.allclose(plain.log_belief, plain._prior())  # the drift moved the uniform start
+    uniform = np.full(len(plain.grid), -np.log(len(plain.grid)))
+    assert not np.allclose(plain.log_belief, uniform)  # the drift moved the uniform start
 
 
 def _weak_evidence_for_a_new_driver(belief):
