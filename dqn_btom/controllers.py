@@ -89,17 +89,22 @@ class ClassicalACCPolicy:
 
 
 # ------------------------------------------------------------------------------ baseline assistants
-# Actions of dqn_btom/ACCA-v0: 0 = +gap_step, 1 = -gap_step, 2 = keep.
-_INCREASE, _DECREASE, _KEEP = 0, 1, 2
+# Actions of dqn_btom/ACCA-v0: 0 = +gap_step, 1 = -gap_step, 2 = keep; 3 = set (with ``acca.set_to``).
+_INCREASE, _DECREASE, _KEEP, _SET = 0, 1, 2, 3
 
 
-def step_towards(set_gap: float, target: float, floor: float, ceiling: float, step: float) -> int:
-    """The ACCA action that moves ``set_gap`` towards the legal gap nearest ``target``.
+def step_towards(
+    set_gap: float, target: float, floor: float, ceiling: float, step: float, can_set: bool = False
+) -> int:
+    """The ACCA action that moves ``set_gap`` towards the legal gap nearest ``target``: a step, or with
+    ``can_set`` the set action, which goes there at once (the env's own target must be ``target``).
 
-    It steps only when the target is more than 0.6 steps away: a target halfway between two settings
+    It moves only when the target is more than 0.6 steps away: a target halfway between two settings
     does not make the gap flap between them.
     """
     goal = min(max(target, floor), ceiling)
+    if abs(goal - set_gap) > 0.6 * step and can_set:
+        return _SET
     if goal > set_gap + 0.6 * step:
         return _INCREASE
     if goal < set_gap - 0.6 * step:
@@ -115,20 +120,24 @@ class FixedGapAssistant:
 
 
 class OracleAssistant:
-    """Knows the driver's true preferred gap and steps to the nearest legal gap: the upper bound."""
+    """Knows the driver's true preferred gap and steps to the nearest legal gap: the upper bound. With
+    ``can_set`` it sets the gap there at once (on an env with ``acca.set_to=truth``)."""
 
-    def __init__(self, floor: float, ceiling: float, step: float) -> None:
-        self.floor, self.ceiling, self.step = floor, ceiling, step
+    target = "preferred_gap"  # the info key it moves towards
+
+    def __init__(self, floor: float, ceiling: float, step: float, can_set: bool = False) -> None:
+        self.floor, self.ceiling, self.step, self.can_set = floor, ceiling, step, can_set
 
     def act(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
-        return step_towards(info["set_gap"], info["preferred_gap"], self.floor, self.ceiling, self.step)
+        goal = info[self.target]
+        return step_towards(info["set_gap"], goal, self.floor, self.ceiling, self.step, self.can_set)
 
 
 class BeliefGreedyAssistant(OracleAssistant):
-    """Steps towards the posterior mean of the driver's preferred gap (no learning, just the belief)."""
+    """Moves towards the posterior mean of the driver's preferred gap (no learning, just the belief);
+    with ``can_set`` at once (on an env with ``acca.set_to=belief``)."""
 
-    def act(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
-        return step_towards(info["set_gap"], info["belief_mean"], self.floor, self.ceiling, self.step)
+    target = "belief_mean"
 
 
 BASELINES = ("fixed", "oracle", "belief_greedy")

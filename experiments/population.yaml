@@ -19,8 +19,9 @@ beliefs:
   hazard: {hazard: 0.03}
   change_detector: {change_threshold: 12.0}
 # the assistant acts with the moving average of its weights: 94.1 -> 94.7% clear, 85.7 -> 88.4% wet
-# (docs/population.md)
-overrides: [agent.env.belief.change_threshold=12.0, agent.dqn.policy_ema=0.01,
+# (docs/population.md); beyond the paper, a fourth action sets the gap the belief suggests at once
+# (agent.env.set_to=belief; the baselines use it too): the set gap settles within 5 interventions
+overrides: [agent.env.belief.change_threshold=12.0, agent.dqn.policy_ema=0.01, agent.env.set_to=belief,
             agent.env.acc.world.camera.height=36, agent.env.acc.world.camera.width=64,
             agent.env.acc.world.camera.fov_deg=40]
 # the ACC in the car: the paper grid's learned ACC of the run's weather and seed (its ACC stage runs

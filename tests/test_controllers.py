@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from dqn_btom import presets
-from dqn_btom.controllers import ClassicalACCPolicy, ConstantTimeGapController
+from dqn_btom.controllers import (
+    BeliefGreedyAssistant,
+    ClassicalACCPolicy,
+    ConstantTimeGapController,
+    OracleAssistant,
+    step_towards,
+)
 from dqn_btom.envs import ACCEnv
+from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP, SET
 
 
 def run_episode(env: ACCEnv, policy: ClassicalACCPolicy, seed: int) -> tuple[bool, list[float]]:
@@ -61,3 +68,29 @@ def test_policy_picks_the_nearest_allowed_acceleration():
     obs = {"speed": np.array([10.0]), "set_gap": np.array([2.0])}
     assert policy.act(obs, {"distance": 22.0, "lead_speed": 10.0}) == 2
     assert policy.act(obs, {"distance": 8.0, "lead_speed": 4.0}) == 0
+
+
+# ------------------------------------------------------------------------------ baseline assistants
+@pytest.mark.parametrize(
+    ("set_gap", "target", "can_set", "action"),
+    [
+        (5.0, 2.0, False, DECREASE),
+        (5.0, 6.0, False, INCREASE),
+        (5.0, 5.1, False, KEEP),  # within 0.6 steps: no flapping between two settings
+        (5.0, 2.0, True, SET),  # far: at once
+        (5.0, 5.2, True, SET),  # one step away: the set action lands where the step would
+        (5.0, 5.1, True, KEEP),
+        (1.2, 0.5, True, KEEP),  # below the floor, already at the floor
+    ],
+)
+def test_step_towards_steps_or_sets_only_when_the_target_is_more_than_0_6_steps_away(
+    set_gap, target, can_set, action
+):
+    assert step_towards(set_gap, target, 1.2, 7.0, 0.2, can_set) == action
+
+
+def test_the_oracle_follows_the_truth_and_belief_greedy_the_belief():
+    info = {"set_gap": 5.0, "preferred_gap": 2.0, "belief_mean": 6.5}
+    assert OracleAssistant(1.2, 7.0, 0.2).act({}, info) == DECREASE
+    assert BeliefGreedyAssistant(1.2, 7.0, 0.2).act({}, info) == INCREASE
+    assert BeliefGreedyAssistant(1.2, 7.0, 0.2, can_set=True).act({}, info) == SET

@@ -133,11 +133,13 @@ def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_bette
             "agent.use_belief=true",
             # the population grid's 400 episodes: 150 served the aggressive driver on one seed in three
             # (0.0 / 0.0 / 70.7%, AMD EPYC), 400 on both seeds tried (65.3 / 69.3%; edge-long 87 / 88%);
-            # with the policy average, seed 0: 70.7%, edge-long 84.0%
+            # with the policy average, seed 0: 70.7%, edge-long 84.0%; with the set action too: 89.3%,
+            # edge-long 97.3% (fixed 5 s: 0% both)
             "experiment.episodes=400",
             "seed=0",
             "agent.env.belief.change_threshold=12.0",
             "agent.dqn.policy_ema=0.01",  # as experiments/population.yaml
+            "agent.env.set_to=belief",  # as experiments/population.yaml: the set action beside the steps
             *camera,
         ],
     )

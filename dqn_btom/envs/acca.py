@@ -1,8 +1,9 @@
 """``dqn_btom/ACCA-v0``: suggest time-gap changes that suit the driver, learning from their interventions.
 
 One step is one decision interval (``interval`` seconds of driving). The assistant's action changes the
-ACC's set gap by +0.2 s, -0.2 s or keeps it; the env clips the result to [gap_floor, gap_max], so no
-policy can leave the safe range (the shield lives here). Then the ACC drives — the classical controller,
+ACC's set gap by +0.2 s, -0.2 s or keeps it; with ``set_to`` (beyond the paper) a fourth action sets it
+at once to the legal gap nearest the belief's mean. The env clips the result to [gap_floor, gap_max],
+so no policy can leave the safe range (the shield lives here). Then the ACC drives — the classical controller,
 or a trained ACC checkpoint — while the simulated driver watches: every ``check_interval`` they may
 intervene (brake or accelerate), take control after their reaction time, and hand it back once the gap
 looks right to them; that gap is their revealed preference. The ADAS observes all of it and updates its
@@ -38,6 +39,10 @@ from dqn_btom.envs.rewards import ACCAReward
 from dqn_btom.world import Zone
 
 INCREASE, DECREASE, KEEP = 0, 1, 2  # the paper's three suggestions
+SET = 3  # with ``set_to``: the set gap to the legal gap nearest a target (the belief's mean)
+# ``set_to``: "none", the paper's three actions; "belief", the fourth sets the gap the belief's mean
+# suggests; "truth", the driver's true preference instead (the oracle's ceiling, never a learner's)
+SET_TARGETS = ("none", "belief", "truth")
 _DRIVER_CONTROL = ConstantTimeGapController(gain_space=0.4, gain_speed=0.6)  # a human closing in by hand
 
 
@@ -61,9 +66,12 @@ class ACCAConfig:
     start_at_set_gap: bool = True  # each episode starts following at the set gap, not at the lead's distance
     use_belief: bool = False
     episodes_per_driver: int = 10  # with a population: a new driver (a new run) every this many episodes
+    set_to: str = "none"  # a fourth action that sets the gap at once: SET_TARGETS
 
     def __post_init__(self) -> None:
         presets.require_finite(self, "acca")
+        if self.set_to not in SET_TARGETS:
+            raise ValueError(f"acca.set_to must be one of {', '.join(SET_TARGETS)}, got {self.set_to!r}")
         red = self.acc.world.zones.red
         if self.gap_floor < red:
             raise ValueError(f"acca.gap_floor {self.gap_floor} lies inside the red zone (< {red} s)")
@@ -103,18 +111,24 @@ class ACCAConfig:
         return presets.build(cls, data, "acca")
 
 
-def shielded_set_gap(set_gap: float, action: int, config: ACCAConfig) -> float:
+def shielded_set_gap(set_gap: float, action: int, config: ACCAConfig, target: float = math.nan) -> float:
     """The shield: the set gap after ``action``, whatever the policy asks kept in [gap_floor, gap_max]
     (rounded to the microsecond so that steps of 0.2 s do not accumulate float error, and rounded before
-    the clip so that the rounding cannot step outside a bound with more than six decimals)."""
-    change = {INCREASE: config.gap_step, DECREASE: -config.gap_step, KEEP: 0.0}[action]
-    return min(max(round(set_gap + change, 6), config.gap_floor), config.gap_max)
+    the clip so that the rounding cannot step outside a bound with more than six decimals). ``SET`` goes
+    to the setting nearest ``target`` on the grid of ``gap_step`` from the floor, the gaps the steps reach
+    from there."""
+    if action == SET:
+        steps = round((target - config.gap_floor) / config.gap_step)
+        proposed = config.gap_floor + steps * config.gap_step
+    else:
+        proposed = set_gap + {INCREASE: config.gap_step, DECREASE: -config.gap_step, KEEP: 0.0}[action]
+    return min(max(round(proposed, 6), config.gap_floor), config.gap_max)
 
 
 class ACCAEnv(gym.Env):
     """Observation: ``image`` (the dashcam), ``set_gap``, ``speed`` and, with ``use_belief``, ``belief``
     (posterior mean, std and entropy of the driver's preferred gap, and the mean minus the set gap).
-    Actions: +0.2 s, -0.2 s, keep."""
+    Actions: +0.2 s, -0.2 s, keep; with ``set_to``, also the gap the belief suggests (``SET``)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
 
@@ -158,7 +172,7 @@ class ACCAEnv(gym.Env):
                 np.array([0.0, 0.0, 0.0, -top], np.float32), np.full(4, top, np.float32), dtype=np.float32
             )
         self.observation_space = spaces.Dict(observation)
-        self.action_space = spaces.Discrete(3)
+        self.action_space = spaces.Discrete(3 if config.set_to == "none" else 4)
         self._physics_per_interval = round(config.interval / config.acc.world.dynamics.dt)
         self._frame = np.zeros((cam.height, cam.width, 3), np.uint8)
         self._episodes_with_driver = 0
@@ -224,11 +238,15 @@ class ACCAEnv(gym.Env):
 
     def step(self, action: int):
         if not self.action_space.contains(action):
+            also = "" if self.config.set_to == "none" else f", 3 (set to the {self.config.set_to})"
             raise ValueError(
-                f"action must be 0 (+{self.config.gap_step} s), 1 (-{self.config.gap_step} s) "
-                f"or 2 (keep), got {action!r}"
+                f"action must be 0 (+{self.config.gap_step} s), 1 (-{self.config.gap_step} s), "
+                f"2 (keep){also}, got {action!r}"
             )
-        self.set_gap = shielded_set_gap(self.set_gap, int(action), self.config)
+        target = math.nan
+        if action == SET:  # the belief at the end of the last interval: what the observation showed
+            target = self.driver.preferred_gap if self.config.set_to == "truth" else self.belief.mean
+        self.set_gap = shielded_set_gap(self.set_gap, int(action), self.config, target)
         self.acc_env.change_set_gap(self.set_gap)
         self.belief.predict()
         outcome = self._drive_interval()

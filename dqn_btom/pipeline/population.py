@@ -188,9 +188,10 @@ def evaluate_cell(
     agent = load_agent(
         root / "acca" / RUN.format(weather=weather, seed=seed) / "checkpoints" / "best.pt", plan
     )
+    can_set = config.set_to == "belief"  # the baselines use the set action the assistant has
     assistants = {
-        "oracle": OracleAssistant(floor, ceiling, step).act,
-        "belief_greedy": BeliefGreedyAssistant(floor, ceiling, step).act,
+        "oracle": OracleAssistant(floor, ceiling, step, can_set).act,
+        "belief_greedy": BeliefGreedyAssistant(floor, ceiling, step, can_set).act,
         "dqn_belief": lambda obs, _info: agent.act(obs, eval_mode=True),
     }
     held = config.driver.held_out_drivers()
@@ -205,8 +206,17 @@ def evaluate_cell(
         ]
 
     envs = envs_for(config, len(held))
-    out: dict[str, Any] = {"weather": weather, "seed": seed, "drivers": _describe(envs[0], held)}
-    out["steady"] = {name: metrics(envs, act) for name, act in assistants.items()}
+    # the oracle's set action goes to the truth, the others' to the belief
+    oracle_envs = envs_for(replace(config, set_to="truth"), len(held)) if can_set else envs
+    out: dict[str, Any] = {
+        "weather": weather,
+        "seed": seed,
+        "set_to": config.set_to,
+        "drivers": _describe(envs[0], held),
+    }
+    out["steady"] = {
+        name: metrics(oracle_envs if name == "oracle" else envs, act) for name, act in assistants.items()
+    }
     keep = FixedGapAssistant().act
     for gap in grid.fixed_steps:  # a production ACC's step: set once, never changed
         fixed = envs_for(replace(config, initial_set_gap=min(max(gap, floor), ceiling)), len(held))
@@ -221,7 +231,7 @@ def evaluate_cell(
         out["steady"][f"belief_greedy:{name}"] = metrics(variant, greedy)
     drives = {
         **{f"belief_greedy:{n}": (v, greedy) for n, v in variants.items()},
-        "oracle": (envs, assistants["oracle"]),  # told of the change at once: the action set's ceiling
+        "oracle": (oracle_envs, assistants["oracle"]),  # told of the change at once: the ceiling
         "dqn_belief": (envs, assistants["dqn_belief"]),
     }
     out["changes"] = {

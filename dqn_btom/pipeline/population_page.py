@@ -30,8 +30,14 @@ interval on which the set gap stays within the driver's tolerance of the legal g
 preference; the belief settled: the same for the belief's mean (what the mental model needs,
 whatever the action set allows)."""
 
-CEILING = """The oracle's row is the ceiling the action set allows: the set gap moves 0.2 s per 10 s
-interval, so a driver far from the initial 5 s intervenes for minutes whoever knows their preference."""
+CEILING = {
+    "none": """The oracle's row is the ceiling the action set allows: the set gap moves 0.2 s per 10 s
+interval, so a driver far from the initial 5 s intervenes for minutes whoever knows their preference.""",
+    "belief": """**The assistants have a fourth action** (`acca.set_to=belief`, beyond the paper's
++0.2 s / −0.2 s / keep): set the gap at once to the legal gap nearest the belief's mean. Belief-greedy
+takes it whenever the mean is more than 0.6 steps from the set gap; the oracle's set action goes to the
+driver's true preference (`set_to=truth`), so its row is the ceiling of this action set.""",
+}
 
 CHANGES = """Each held-out driver drives 45 intervals, then the held-out driver half the population's
 range of preferred gaps away takes over unannounced for 45 more. Flagged: the new driver's
@@ -112,7 +118,7 @@ def page(summary: dict[str, Any]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|",
         *_assistant_rows(summary),
         "",
-        CEILING,
+        CEILING[summary.get("set_to", "none")],
         "",
         "## An unannounced change of driver",
         "",

@@ -111,6 +111,7 @@ def summarise(cells: Sequence[dict[str, Any]], acc: str = "classical") -> dict[s
         "changes": changes,
         "per_driver": per_driver,
         "acc": acc,
+        "set_to": cells[0].get("set_to", "none"),  # the assistants' set action (none: the paper's three)
         "paper_grid": _paper_grid(per_driver, acc),
     }
 

@@ -10,12 +10,14 @@ from hypothesis import strategies as st
 import dqn_btom  # noqa: F401  (registers the envs)
 from dqn_btom.controllers import baseline_assistants
 from dqn_btom.envs import ACCA_ID, ACCAConfig, ACCAEnv
-from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP, shielded_set_gap
+from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP, SET, shielded_set_gap
 
 PASSIVE = {"name": "passive", "preferred_gap": 3.0, "tolerance": 100.0}  # never intervenes
 
 
-@pytest.mark.parametrize("config", [{}, {"use_belief": True, "driver": "aggressive"}])
+@pytest.mark.parametrize(
+    "config", [{}, {"use_belief": True, "driver": "aggressive"}, {"use_belief": True, "set_to": "belief"}]
+)
 def test_registered_env_passes_gymnasiums_checker(config):
     check_env(gym.make(ACCA_ID, config=config).unwrapped, skip_render_check=True)
 
@@ -36,6 +38,35 @@ def test_actions_change_the_set_gap_by_the_step():
     assert env.step(INCREASE)[4]["set_gap"] == pytest.approx(5.2)
     assert env.step(DECREASE)[4]["set_gap"] == pytest.approx(5.0)
     assert env.step(KEEP)[4]["set_gap"] == pytest.approx(5.0)
+
+
+def test_the_set_action_goes_at_once_to_the_legal_gap_nearest_the_belief_or_the_truth():
+    assert ACCAEnv().action_space.n == 3  # the paper's three, unless asked
+    believer = ACCAEnv({"driver": PASSIVE, "set_to": "belief"})
+    assert believer.action_space.n == 4
+    believer.reset(seed=0)
+    sure = -((believer.belief.grid - 2.33) ** 2) / 0.01  # a belief sure of about 2.33 s (log, unnormalised)
+    believer.belief.log_belief = sure - np.logaddexp.reduce(sure)
+    mean = believer.belief.mean
+    assert mean == pytest.approx(2.33, abs=0.02)
+    assert believer.step(SET)[4]["set_gap"] == pytest.approx(2.4)  # 1.2 + 6 steps of 0.2, from 5 s at once
+    assert believer.step(KEEP)[4]["set_gap"] == pytest.approx(2.4)  # then it stays
+    knower = ACCAEnv({"driver": {**PASSIVE, "preferred_gap": 1.0}, "set_to": "truth"})
+    knower.reset(seed=0)
+    assert knower.step(SET)[4]["set_gap"] == pytest.approx(1.2)  # the truth, below the floor: the floor
+    with pytest.raises(ValueError, match=r"3 \(set to the belief\)"):
+        believer.step(4)
+    with pytest.raises(ValueError, match=r"2 \(keep\), got 3"):
+        ACCAEnv().step(SET)
+
+
+@pytest.mark.parametrize(
+    ("target", "expected"), [(3.33, 3.4), (3.29, 3.2), (5.0, 5.0), (100.0, 7.0), (-5.0, 1.2), (1.29, 1.2)]
+)
+def test_the_shield_sets_the_grid_gap_nearest_a_target_inside_the_safe_range(target, expected):
+    config = ACCAConfig()
+    assert shielded_set_gap(5.0, SET, config, target) == expected
+    assert shielded_set_gap(5.0, KEEP, config, target) == 5.0  # a target matters to the set action only
 
 
 @settings(max_examples=25, deadline=None)
@@ -171,6 +202,7 @@ def test_the_acca_can_drive_a_trained_acc_checkpoint(tmp_path):
         ({"reward": {"accepted": -1.0}}, "must be >= 0"),
         ({"acc_checkpoint": "/nonexistent.pt"}, "does not exist"),
         ({"intervall": 3}, "unknown key"),
+        ({"set_to": "jump"}, "acca.set_to must be one of none, belief, truth, got 'jump'"),
     ],
 )
 def test_bad_config_fails_at_construction(config, error):

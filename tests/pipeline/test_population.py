@@ -17,6 +17,7 @@ def test_the_shipped_grid_loads_and_every_run_composes():
     for weather in grid.weathers:
         _, plan = builder.compose_plan(grid.run_overrides(weather, grid.seeds[0]))
         assert plan.env_config.belief.change_threshold == 12.0
+        assert plan.env_config.set_to == "belief"  # the set action, beyond the paper's three
         assert len(plan.env_config.driver.held_out_drivers()) == 24
 
 
@@ -164,6 +165,14 @@ def test_the_summary_compares_with_the_oracle_and_the_best_fixed_step():
     assert not met["success >= 95% of the oracle's (held-out mean)"]
     page = population_page.page({**summary, "machine": "m", "wall_time_s": 60.0})
     assert "best fixed step (2.8 s)" in page and "fixed_1.5" not in page
+    assert summary["set_to"] == "none" and "moves 0.2 s per 10 s" in page  # the paper's three actions
+
+
+def test_the_page_says_when_the_assistants_had_the_set_action():
+    summary = population_report.summarise([{**_cell(0, 0.6), "set_to": "belief"}])
+    page = population_page.page({**summary, "targets": [], "machine": "m", "wall_time_s": 60.0})
+    assert summary["set_to"] == "belief"
+    assert "fourth action" in page and "moves 0.2 s per 10 s" not in page
 
 
 # ------------------------------------------------------------------------------ the learned ACC
