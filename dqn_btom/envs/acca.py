@@ -39,10 +39,8 @@ from dqn_btom.envs.rewards import ACCAReward
 from dqn_btom.world import Zone
 
 INCREASE, DECREASE, KEEP = 0, 1, 2  # the paper's three suggestions
-SET = 3  # with ``set_to``: the set gap to the legal gap nearest a target (the belief's mean)
-# ``set_to``: "none", the paper's three actions; "belief", the fourth sets the gap the belief's mean
-# suggests; "truth", the driver's true preference instead (the oracle's ceiling, never a learner's)
-SET_TARGETS = ("none", "belief", "truth")
+SET = 3  # with ``set_to``: the legal gap nearest the belief's mean, or (oracle only) the true preference
+SET_TARGETS = ("none", "belief", "truth")  # "none": the paper's three actions
 _DRIVER_CONTROL = ConstantTimeGapController(gain_space=0.4, gain_speed=0.6)  # a human closing in by hand
 
 

@@ -184,16 +184,11 @@ def evaluate_cell(
     root = (runs_root / grid.name).resolve()
     _, plan = builder.compose_plan(grid.run_overrides(weather, seed, runs_root))
     config = plan.env_config
-    floor, ceiling, step = config.gap_floor, config.gap_max, config.gap_step
+    floor, ceiling = config.gap_floor, config.gap_max
     agent = load_agent(
         root / "acca" / RUN.format(weather=weather, seed=seed) / "checkpoints" / "best.pt", plan
     )
-    can_set = config.set_to == "belief"  # the baselines use the set action the assistant has
-    assistants = {
-        "oracle": OracleAssistant(floor, ceiling, step, can_set).act,
-        "belief_greedy": BeliefGreedyAssistant(floor, ceiling, step, can_set).act,
-        "dqn_belief": lambda obs, _info: agent.act(obs, eval_mode=True),
-    }
+    assistants = {**_baselines(config), "dqn_belief": lambda obs, _i: agent.act(obs, eval_mode=True)}
     held = config.driver.held_out_drivers()
     start = seed + SEEDS.metrics
     steady = [Drive(d, grid.eval_episodes, start + i) for i, d in enumerate(held)]
@@ -207,13 +202,9 @@ def evaluate_cell(
 
     envs = envs_for(config, len(held))
     # the oracle's set action goes to the truth, the others' to the belief
-    oracle_envs = envs_for(replace(config, set_to="truth"), len(held)) if can_set else envs
-    out: dict[str, Any] = {
-        "weather": weather,
-        "seed": seed,
-        "set_to": config.set_to,
-        "drivers": _describe(envs[0], held),
-    }
+    oracle_envs = envs_for(replace(config, set_to="truth"), len(held)) if config.set_to != "none" else envs
+    out: dict[str, Any] = {"weather": weather, "seed": seed, "set_to": config.set_to}
+    out["drivers"] = _describe(envs[0], held)
     out["steady"] = {
         name: metrics(oracle_envs if name == "oracle" else envs, act) for name, act in assistants.items()
     }
@@ -234,12 +225,19 @@ def evaluate_cell(
         "oracle": (oracle_envs, assistants["oracle"]),  # told of the change at once: the ceiling
         "dqn_belief": (envs, assistants["dqn_belief"]),
     }
-    out["changes"] = {
-        name: _change_drives(grid, held, e, act, start + 1000) for name, (e, act) in drives.items()
-    }
+    out["changes"] = {n: _change_drives(grid, held, e, act, start + 1000) for n, (e, act) in drives.items()}
     if seed == grid.seeds[0]:
         out["trace"] = _trace(grid, envs[0], held, assistants["dqn_belief"], start + 5000)
     return runs.finite(out)
+
+
+def _baselines(config: Any) -> dict[str, Any]:
+    """The oracle and belief-greedy, with the set action where the assistant has it."""
+    bounds, can_set = (config.gap_floor, config.gap_max, config.gap_step), config.set_to == "belief"
+    return {
+        "oracle": OracleAssistant(*bounds, can_set).act,
+        "belief_greedy": BeliefGreedyAssistant(*bounds, can_set).act,
+    }
 
 
 def _trace(grid: PopulationGrid, env: ACCAEnv, held: Sequence[Any], act: Any, seed: int) -> dict[str, Any]:
