@@ -12,7 +12,8 @@ change_episodes: 6   # ... of 90
 # production ACCs' fixed steps (Honda 1.1 / 1.5 / 2.1 / 2.8 s, Toyota 1.35 / 1.8 / 2.25, openpilot
 # 1.25 / 1.45 / 1.75); below the 1.2 s floor a step is set at the floor
 fixed_steps: [1.1, 1.25, 1.35, 1.45, 1.5, 1.75, 1.8, 2.1, 2.25, 2.8]
-# the beliefs compared on changes of driver (belief-greedy on each); the assistant itself trains and
+# the beliefs compared on changes of driver (belief-greedy on each): the assistant's belief (its drift) with
+# only the change model named here; the assistant itself trains and
 # drives with the change detector (overrides below)
 beliefs:
   plain: {}
@@ -21,7 +22,11 @@ beliefs:
 # the assistant acts with the moving average of its weights: 94.1 -> 94.7% clear, 85.7 -> 88.4% wet
 # (docs/population.md); beyond the paper, a fourth action sets the gap the belief suggests at once
 # (agent.env.set_to=belief; the baselines use it too): the set gap settles within 5 interventions
-overrides: [agent.env.belief.change_threshold=12.0, agent.dqn.policy_ema=0.01, agent.env.set_to=belief,
+# the belief's drift 0.0175 s per interval, not the paper grid's 0.02: with the set action drivers intervene
+# rarely and 0.02 kept the 90% interval too wide (98% coverage); 0.0175 covered the preferred gap of 24
+# training drivers 92% of the time in clear noon (belief-greedy, classical ACC; docs/population.md)
+overrides: [agent.env.belief.change_threshold=12.0, agent.env.belief.drift=0.0175, agent.dqn.policy_ema=0.01,
+            agent.env.set_to=belief,
             agent.env.acc.world.camera.height=36, agent.env.acc.world.camera.width=64,
             agent.env.acc.world.camera.fov_deg=40]
 # the ACC in the car: the paper grid's learned ACC of the run's weather and seed (its ACC stage runs

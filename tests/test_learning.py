@@ -138,6 +138,7 @@ def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_bette
             "experiment.episodes=400",
             "seed=0",
             "agent.env.belief.change_threshold=12.0",
+            "agent.env.belief.drift=0.0175",  # as experiments/population.yaml
             "agent.dqn.policy_ema=0.01",  # as experiments/population.yaml
             "agent.env.set_to=belief",  # as experiments/population.yaml: the set action beside the steps
             *camera,

@@ -214,7 +214,7 @@ def evaluate_cell(
         out["steady"][f"fixed_{gap:g}"] = metrics(fixed, keep)
 
     variants = {
-        name: envs_for(replace(config, belief=BeliefConfig(**keys)), len(held))
+        name: envs_for(replace(config, belief=belief_variant(config.belief, keys)), len(held))
         for name, keys in grid.beliefs.items()
     }
     greedy = assistants["belief_greedy"]
@@ -229,6 +229,11 @@ def evaluate_cell(
     if seed == grid.seeds[0]:
         out["trace"] = _trace(grid, envs[0], held, assistants["dqn_belief"], start + 5000)
     return runs.finite(out)
+
+
+def belief_variant(belief: BeliefConfig, keys: dict[str, float]) -> BeliefConfig:
+    """The assistant's belief (its grid and drift) with only the change model ``keys`` names, if any."""
+    return replace(belief, **{"hazard": 0.0, "change_threshold": 0.0, **keys})
 
 
 def _baselines(config: Any) -> dict[str, Any]:
