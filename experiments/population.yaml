@@ -12,9 +12,9 @@ change_episodes: 6   # ... of 90
 # production ACCs' fixed steps (Honda 1.1 / 1.5 / 2.1 / 2.8 s, Toyota 1.35 / 1.8 / 2.25, openpilot
 # 1.25 / 1.45 / 1.75); below the 1.2 s floor a step is set at the floor
 fixed_steps: [1.1, 1.25, 1.35, 1.45, 1.5, 1.75, 1.8, 2.1, 2.25, 2.8]
-# the beliefs compared on changes of driver (belief-greedy on each): the assistant's belief (its drift) with
-# only the change model named here; the assistant itself trains and
-# drives with the change detector (overrides below)
+# the beliefs compared on changes of driver (belief-greedy on each): the assistant's belief (its drift),
+# with only the change model named here; the assistant itself trains and drives with the change
+# detector (overrides below)
 beliefs:
   plain: {}
   hazard: {hazard: 0.03}

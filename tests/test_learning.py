@@ -120,11 +120,11 @@ def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_bette
 ):
     from dqn_btom.controllers import FixedGapAssistant
     from dqn_btom.envs import ACCAEnv
+    from dqn_btom.pipeline.population import PopulationGrid
     from dqn_btom.pipeline.population_eval import drive, drive_metrics
 
-    camera = [
-        f"agent.env.acc.world.camera.{k}={v}" for k, v in (("height", 36), ("width", 64), ("fov_deg", 40))
-    ]
+    # the population grid's own assistant: its detector, drift, policy average, set action and camera
+    grid_overrides = PopulationGrid.load("experiments/population.yaml").overrides
     agent, plan, _ = trained(
         tmp_path,
         [
@@ -134,14 +134,11 @@ def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_bette
             # the population grid's 400 episodes: 150 served the aggressive driver on one seed in three
             # (0.0 / 0.0 / 70.7%, AMD EPYC), 400 on both seeds tried (65.3 / 69.3%; edge-long 87 / 88%);
             # with the policy average, seed 0: 70.7%, edge-long 84.0%; with the set action too: 89.3%,
-            # edge-long 97.3% (fixed 5 s: 0% both)
+            # edge-long 97.3%; with the grid's drift of 0.0175 too: 89.3%, edge-long 94.7% (fixed 5 s:
+            # 0% both; AMD EPYC, 2026-12-19)
             "experiment.episodes=400",
             "seed=0",
-            "agent.env.belief.change_threshold=12.0",
-            "agent.env.belief.drift=0.0175",  # as experiments/population.yaml
-            "agent.dqn.policy_ema=0.01",  # as experiments/population.yaml
-            "agent.env.set_to=belief",  # as experiments/population.yaml: the set action beside the steps
-            *camera,
+            *grid_overrides,
         ],
     )
     config = plan.env_config

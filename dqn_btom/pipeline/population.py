@@ -232,7 +232,8 @@ def evaluate_cell(
 
 
 def belief_variant(belief: BeliefConfig, keys: dict[str, float]) -> BeliefConfig:
-    """The assistant's belief (its grid and drift) with only the change model ``keys`` names, if any."""
+    """The assistant's belief (its grid and drift) with its change model off, then ``keys`` applied: a
+    variant names its own change model (``hazard``, ``change_threshold``), if any."""
     return replace(belief, **{"hazard": 0.0, "change_threshold": 0.0, **keys})
 
 
