@@ -25,7 +25,10 @@ beliefs:
 # the belief's drift 0.0175 s per interval, not the paper grid's 0.02: with the set action drivers intervene
 # rarely and 0.02 kept the 90% interval too wide (98% coverage); 0.0175 covered the preferred gap of 24
 # training drivers 92% of the time in clear noon (belief-greedy, classical ACC; docs/population.md)
+# gamma 0.5 (agent=acca's 0.9 elsewhere): a 20 s horizon; with the set action a choice's cost shows
+# within an interval or two: 96.5 -> 96.9% clear, 84.9 -> 86.2% wet (docs/population.md, "The horizon")
 overrides: [agent.env.belief.change_threshold=12.0, agent.env.belief.drift=0.0175, agent.dqn.policy_ema=0.01,
+            agent.dqn.gamma=0.5,
             agent.env.set_to=belief,
             agent.env.acc.world.camera.height=36, agent.env.acc.world.camera.width=64,
             agent.env.acc.world.camera.fov_deg=40]

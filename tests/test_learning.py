@@ -134,8 +134,8 @@ def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_bette
             # the population grid's 400 episodes: 150 served the aggressive driver on one seed in three
             # (0.0 / 0.0 / 70.7%, AMD EPYC), 400 on both seeds tried (65.3 / 69.3%; edge-long 87 / 88%);
             # with the policy average, seed 0: 70.7%, edge-long 84.0%; with the set action too: 89.3%,
-            # edge-long 97.3%; with the grid's drift of 0.0175 too: 89.3%, edge-long 94.7% (fixed 5 s:
-            # 0% both; AMD EPYC, 2026-12-19)
+            # edge-long 97.3%; with the grid's drift of 0.0175 too: 89.3%, edge-long 94.7%; with its
+            # gamma of 0.5 too: 89.3%, edge-long 97.3% (fixed 5 s: 0% both; AMD EPYC, 2026-12-19)
             "experiment.episodes=400",
             "seed=0",
             *grid_overrides,
