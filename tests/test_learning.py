@@ -1,6 +1,8 @@
 """Learning is real (slow): the Hydra-configured ACC and ACCA, trained on a reduced preset, beat their
 baselines on evaluation episodes they never trained on. Seeds are fixed; margins are stated per test."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -144,12 +146,13 @@ def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_bette
     config = plan.env_config
     unseen = [d for d in config.driver.held_out_drivers() if d.name in ("aggressive", "edge-long")]
     assert not {d.name for d in unseen} & {d.name for d in config.driver.training_drivers()}
-    env = ACCAEnv(config)
+    env, still = ACCAEnv(config), ACCAEnv(replace(config, keep_action=True))  # the fixed gap keeps
     greedy = lambda obs, _info: agent.act(obs, eval_mode=True)  # noqa: E731
     for index, driver in enumerate(unseen):
         seed = SEEDS.metrics + index
         learned = drive_metrics(drive(env, greedy, driver, 5, seed), config.interval, 1.2, 7.0)
-        fixed = drive_metrics(drive(env, FixedGapAssistant().act, driver, 5, seed), config.interval, 1.2, 7.0)
+        kept = drive(still, FixedGapAssistant().act, driver, 5, seed)
+        fixed = drive_metrics(kept, config.interval, 1.2, 7.0)
         rates = f"population ACCA {learned['success_rate']:.1%}, fixed 5 s {fixed['success_rate']:.1%}"
         print(f"{driver.name}: {rates}")
         assert learned["success_rate"] > fixed["success_rate"] + 0.3

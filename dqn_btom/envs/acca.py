@@ -65,11 +65,14 @@ class ACCAConfig:
     use_belief: bool = False
     episodes_per_driver: int = 10  # with a population: a new driver (a new run) every this many episodes
     set_to: str = "none"  # a fourth action that sets the gap at once: SET_TARGETS
+    keep_action: bool = True  # with set_to, False puts set in keep's place: +step, -step, set (which keeps)
 
     def __post_init__(self) -> None:
         presets.require_finite(self, "acca")
         if self.set_to not in SET_TARGETS:
             raise ValueError(f"acca.set_to must be one of {', '.join(SET_TARGETS)}, got {self.set_to!r}")
+        if not self.keep_action and self.set_to == "none":
+            raise ValueError("acca.keep_action=false needs a set action: acca.set_to=belief or truth")
         red = self.acc.world.zones.red
         if self.gap_floor < red:
             raise ValueError(f"acca.gap_floor {self.gap_floor} lies inside the red zone (< {red} s)")
@@ -126,7 +129,8 @@ def shielded_set_gap(set_gap: float, action: int, config: ACCAConfig, target: fl
 class ACCAEnv(gym.Env):
     """Observation: ``image`` (the dashcam), ``set_gap``, ``speed`` and, with ``use_belief``, ``belief``
     (posterior mean, std and entropy of the driver's preferred gap, and the mean minus the set gap).
-    Actions: +0.2 s, -0.2 s, keep; with ``set_to``, also the gap the belief suggests (``SET``)."""
+    Actions: +0.2 s, -0.2 s, keep; with ``set_to``, also the gap the belief suggests (``SET``), and with
+    ``keep_action=False`` that in keep's place (action 2): once the gap is set there, setting keeps it."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
 
@@ -170,7 +174,7 @@ class ACCAEnv(gym.Env):
                 np.array([0.0, 0.0, 0.0, -top], np.float32), np.full(4, top, np.float32), dtype=np.float32
             )
         self.observation_space = spaces.Dict(observation)
-        self.action_space = spaces.Discrete(3 if config.set_to == "none" else 4)
+        self.action_space = spaces.Discrete(3 if config.set_to == "none" or not config.keep_action else 4)
         self._physics_per_interval = round(config.interval / config.acc.world.dynamics.dt)
         self._frame = np.zeros((cam.height, cam.width, 3), np.uint8)
         self._episodes_with_driver = 0
@@ -235,31 +239,26 @@ class ACCAEnv(gym.Env):
         return self.observation(), self._info(None)
 
     def step(self, action: int):
+        c = self.config
         if not self.action_space.contains(action):
-            also = "" if self.config.set_to == "none" else f", 3 (set to the {self.config.set_to})"
-            raise ValueError(
-                f"action must be 0 (+{self.config.gap_step} s), 1 (-{self.config.gap_step} s), "
-                f"2 (keep){also}, got {action!r}"
-            )
+            names = [f"0 (+{c.gap_step} s)", f"1 (-{c.gap_step} s)", "2 (keep)", f"3 (set to the {c.set_to})"]
+            names[2:] = names[2:] if c.keep_action else [f"2 (set to the {c.set_to})"]
+            raise ValueError(f"action must be {', '.join(names[: self.action_space.n])}, got {action!r}")
+        action = SET if action == KEEP and not c.keep_action else int(action)
         target = math.nan
         if action == SET:  # the belief at the end of the last interval: what the observation showed
-            target = self.driver.preferred_gap if self.config.set_to == "truth" else self.belief.mean
-        self.set_gap = shielded_set_gap(self.set_gap, int(action), self.config, target)
+            target = self.driver.preferred_gap if c.set_to == "truth" else self.belief.mean
+        self.set_gap = shielded_set_gap(self.set_gap, action, c, target)
         self.acc_env.change_set_gap(self.set_gap)
         self.belief.predict()
         outcome = self._drive_interval()
         self._steps += 1
         self.world.render(self.np_random, out=self._frame)
-        terms = self.config.reward.interval_terms(outcome, self.set_gap, self.world.time_gap)
+        terms = c.reward.interval_terms(outcome, self.set_gap, self.world.time_gap)
         terminated = outcome["collision"]
-        truncated = not terminated and self._steps >= self.config.max_steps
-        return (
-            self.observation(),
-            float(sum(terms.values())),
-            terminated,
-            truncated,
-            self._info(outcome, terms),
-        )
+        truncated = not terminated and self._steps >= c.max_steps
+        reward = float(sum(terms.values()))
+        return self.observation(), reward, terminated, truncated, self._info(outcome, terms)
 
     def render(self) -> np.ndarray | None:
         return self._frame.copy() if self.render_mode == "rgb_array" else None

@@ -5,7 +5,7 @@
    ``acca.episodes_per_driver`` episodes);
 2. every held-out driver (none met in training) driven by that assistant, the oracle, belief-greedy and
    production ACCs' fixed steps; then unannounced changes of driver, with the plain filter, hazard-rate
-   forgetting and the change detector (:mod:`dqn_btom.pipeline.population_eval`);
+   forgetting and the change detector (:mod:`dqn_btom.pipeline.population_cell`);
 3. :mod:`dqn_btom.pipeline.population_report`: the table, two figures and ``summary.json``.
 
 The ACC in the car is the paper grid's learned pixel ACC of the run's weather and seed (``acc``; that
@@ -22,7 +22,7 @@ import shlex
 import subprocess
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,27 +30,13 @@ import yaml
 from joblib import Parallel, delayed
 
 from dqn_btom import presets
-from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, OracleAssistant
 from dqn_btom.drivers.belief import BeliefConfig
-from dqn_btom.envs.acca import ACCAEnv
 from dqn_btom.pipeline import config as builder
-from dqn_btom.pipeline import machine, reproduce, runs
+from dqn_btom.pipeline import machine, reproduce
 from dqn_btom.pipeline.cli import one_line
-from dqn_btom.pipeline.evaluate import SEEDS
 from dqn_btom.pipeline.grid import Grid, acc_dir
-from dqn_btom.pipeline.population_eval import (
-    Change,
-    Drive,
-    change_metrics,
-    drive,
-    drive_many,
-    drive_metrics,
-    envs_for,
-)
+from dqn_btom.pipeline.population_cell import RUN, evaluate_cell
 from dqn_btom.pipeline.progress import GridProgress, stage_of
-
-RUN = "{weather}-seed{seed}"
-TRACE = ("conservative", "aggressive")  # the drive the trace figure shows: who drives, who takes over
 
 
 @dataclass(frozen=True)
@@ -169,111 +155,6 @@ def acc_command(grid: PopulationGrid, runs_root: Path) -> list[str] | None:
     if acc_grid is None:
         return None
     return reproduce.train_commands(acc_grid, (runs_root / acc_grid.name).resolve(), force=False)[0]
-
-
-# ------------------------------------------------------------------------------ evaluation
-def evaluate_cell(
-    grid: PopulationGrid, runs_root: Path, weather: str, seed: int, threads: int
-) -> dict[str, Any]:
-    """Every held-out driver in one weather, for the assistant of one seed and the baselines."""
-    import torch
-
-    from dqn_btom.pipeline.train import load_agent
-
-    torch.set_num_threads(threads)
-    root = (runs_root / grid.name).resolve()
-    _, plan = builder.compose_plan(grid.run_overrides(weather, seed, runs_root))
-    config = plan.env_config
-    floor, ceiling = config.gap_floor, config.gap_max
-    agent = load_agent(
-        root / "acca" / RUN.format(weather=weather, seed=seed) / "checkpoints" / "best.pt", plan
-    )
-    assistants = {**_baselines(config), "dqn_belief": lambda obs, _i: agent.act(obs, eval_mode=True)}
-    held = config.driver.held_out_drivers()
-    start = seed + SEEDS.metrics
-    steady = [Drive(d, grid.eval_episodes, start + i) for i, d in enumerate(held)]
-
-    def metrics(envs: list[ACCAEnv], act: Any) -> list[dict[str, Any]]:
-        rows = drive_many(envs, act, steady)
-        return [
-            {"driver": d.name, **drive_metrics(r, config.interval, floor, ceiling)}
-            for d, r in zip(held, rows, strict=True)
-        ]
-
-    envs = envs_for(config, len(held))
-    # the oracle's set action goes to the truth, the others' to the belief
-    oracle_envs = envs_for(replace(config, set_to="truth"), len(held)) if config.set_to != "none" else envs
-    out: dict[str, Any] = {"weather": weather, "seed": seed, "set_to": config.set_to}
-    out["drivers"] = _describe(envs[0], held)
-    out["steady"] = {
-        name: metrics(oracle_envs if name == "oracle" else envs, act) for name, act in assistants.items()
-    }
-    keep = FixedGapAssistant().act
-    for gap in grid.fixed_steps:  # a production ACC's step: set once, never changed
-        fixed = envs_for(replace(config, initial_set_gap=min(max(gap, floor), ceiling)), len(held))
-        out["steady"][f"fixed_{gap:g}"] = metrics(fixed, keep)
-
-    variants = {
-        name: envs_for(replace(config, belief=belief_variant(config.belief, keys)), len(held))
-        for name, keys in grid.beliefs.items()
-    }
-    greedy = assistants["belief_greedy"]
-    for name, variant in variants.items():
-        out["steady"][f"belief_greedy:{name}"] = metrics(variant, greedy)
-    drives = {
-        **{f"belief_greedy:{n}": (v, greedy) for n, v in variants.items()},
-        "oracle": (oracle_envs, assistants["oracle"]),  # told of the change at once: the ceiling
-        "dqn_belief": (envs, assistants["dqn_belief"]),
-    }
-    out["changes"] = {n: _change_drives(grid, held, e, act, start + 1000) for n, (e, act) in drives.items()}
-    if seed == grid.seeds[0]:
-        out["trace"] = _trace(grid, envs[0], held, assistants["dqn_belief"], start + 5000)
-    return runs.finite(out)
-
-
-def belief_variant(belief: BeliefConfig, keys: dict[str, float]) -> BeliefConfig:
-    """The assistant's belief (its grid and drift) with its change model off, then ``keys`` applied: a
-    variant names its own change model (``hazard``, ``change_threshold``), if any."""
-    return replace(belief, **{"hazard": 0.0, "change_threshold": 0.0, **keys})
-
-
-def _baselines(config: Any) -> dict[str, Any]:
-    """The oracle and belief-greedy, with the set action where the assistant has it."""
-    bounds, can_set = (config.gap_floor, config.gap_max, config.gap_step), config.set_to == "belief"
-    return {
-        "oracle": OracleAssistant(*bounds, can_set).act,
-        "belief_greedy": BeliefGreedyAssistant(*bounds, can_set).act,
-    }
-
-
-def _trace(grid: PopulationGrid, env: ACCAEnv, held: Sequence[Any], act: Any, seed: int) -> dict[str, Any]:
-    """The drive the trace figure shows: ``TRACE[0]`` drives, ``TRACE[1]`` takes over unannounced."""
-    first, second = (next(d for d in held if d.name == n) for n in TRACE)
-    records = drive(env, act, first, grid.change_episodes, seed, Change(second, grid.change_after))
-    return {"driver": TRACE[0], "then": TRACE[1], "after": grid.change_after, "records": records}
-
-
-def _change_drives(
-    grid: PopulationGrid, held: Sequence[Any], envs: list[ACCAEnv], act: Any, seed: int
-) -> list[dict[str, Any]]:
-    """Each held-out driver, then (unannounced) the one half the range of preferred gaps away."""
-    by_gap = sorted(range(len(held)), key=lambda i: envs[0].driver_preference(held[i]))
-    pairs = [(first, by_gap[(k + len(by_gap) // 2) % len(by_gap)]) for k, first in enumerate(by_gap)]
-    drives = [
-        Drive(held[first], grid.change_episodes, seed + first, Change(held[second], grid.change_after))
-        for first, second in pairs
-    ]
-    config = envs[0].config
-    rows = []
-    for (first, second), records in zip(pairs, drive_many(envs, act, drives), strict=True):
-        row = change_metrics(records, grid.change_after, config.gap_floor, config.gap_max)
-        rows.append({"driver": held[first].name, "then": held[second].name, **row})
-    return rows
-
-
-def _describe(env: ACCAEnv, drivers: Sequence[Any]) -> list[dict[str, Any]]:
-    """Each held-out driver's parameters and preferred gap in this weather."""
-    return [{**asdict(d), "preferred_here": env.driver_preference(d)} for d in drivers]
 
 
 # ------------------------------------------------------------------------------ the pipeline

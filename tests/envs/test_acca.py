@@ -16,7 +16,13 @@ PASSIVE = {"name": "passive", "preferred_gap": 3.0, "tolerance": 100.0}  # never
 
 
 @pytest.mark.parametrize(
-    "config", [{}, {"use_belief": True, "driver": "aggressive"}, {"use_belief": True, "set_to": "belief"}]
+    "config",
+    [
+        {},
+        {"use_belief": True, "driver": "aggressive"},
+        {"use_belief": True, "set_to": "belief"},
+        {"use_belief": True, "set_to": "belief", "keep_action": False},
+    ],
 )
 def test_registered_env_passes_gymnasiums_checker(config):
     check_env(gym.make(ACCA_ID, config=config).unwrapped, skip_render_check=True)
@@ -58,6 +64,19 @@ def test_the_set_action_goes_at_once_to_the_legal_gap_nearest_the_belief_or_the_
         believer.step(4)
     with pytest.raises(ValueError, match=r"2 \(keep\), got 3"):
         ACCAEnv().step(SET)
+
+
+def test_without_keep_the_set_action_takes_its_place_and_keeps_a_settled_gap():
+    setter = ACCAEnv({"driver": PASSIVE, "set_to": "belief", "keep_action": False})
+    assert setter.action_space.n == 3
+    setter.reset(seed=0)
+    sure = -((setter.belief.grid - 2.33) ** 2) / 0.01
+    setter.belief.log_belief = sure - np.logaddexp.reduce(sure)
+    assert setter.step(KEEP)[4]["set_gap"] == pytest.approx(2.4)  # action 2 sets: from 5 s at once
+    assert setter.step(KEEP)[4]["set_gap"] == pytest.approx(2.4)  # and, settled, stays
+    assert setter.step(INCREASE)[4]["set_gap"] == pytest.approx(2.6)  # the steps are the paper's
+    with pytest.raises(ValueError, match=r"2 \(set to the belief\), got 3"):
+        setter.step(SET)
 
 
 @pytest.mark.parametrize(
@@ -203,6 +222,7 @@ def test_the_acca_can_drive_a_trained_acc_checkpoint(tmp_path):
         ({"acc_checkpoint": "/nonexistent.pt"}, "does not exist"),
         ({"intervall": 3}, "unknown key"),
         ({"set_to": "jump"}, "acca.set_to must be one of none, belief, truth, got 'jump'"),
+        ({"keep_action": False}, "acca.keep_action=false needs a set action"),
     ],
 )
 def test_bad_config_fails_at_construction(config, error):

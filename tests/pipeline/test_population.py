@@ -6,7 +6,6 @@ import math
 
 import pytest
 
-from dqn_btom.drivers.belief import BeliefConfig
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import population, population_page, population_report
 from dqn_btom.pipeline.population import PopulationGrid
@@ -20,15 +19,6 @@ def test_the_shipped_grid_loads_and_every_run_composes():
         assert plan.env_config.belief.change_threshold == 12.0
         assert plan.env_config.set_to == "belief"  # the set action, beyond the paper's three
         assert len(plan.env_config.driver.held_out_drivers()) == 24
-
-
-def test_a_belief_variant_keeps_the_assistants_drift_and_names_only_its_change_model():
-    assistant = BeliefConfig(drift=0.0175, change_threshold=12.0)
-    plain = population.belief_variant(assistant, {})
-    hazard = population.belief_variant(assistant, {"hazard": 0.03})
-    assert (plain.drift, plain.change_threshold, plain.hazard) == (0.0175, 0.0, 0.0)
-    assert (hazard.drift, hazard.change_threshold, hazard.hazard) == (0.0175, 0.0, 0.03)
-    assert population.belief_variant(assistant, {"change_threshold": 8.0}).change_threshold == 8.0
 
 
 def test_a_nested_population_override_changes_only_what_it_names():

@@ -11,7 +11,7 @@ import pytest
 
 from dqn_btom.pipeline.grid import Grid, acc_dir, acca_dir
 from dqn_btom.pipeline.report import LABELS
-from dqn_btom.pipeline.reproduce import main, train_commands
+from dqn_btom.pipeline.reproduce import evaluate_baselines, main, train_commands
 
 EXPERIMENTS = Path(__file__).resolve().parents[2] / "experiments"
 
@@ -166,3 +166,12 @@ def test_sweeps_side_by_side_all_run_and_the_first_failure_is_raised_after_they_
         reproduce.run_sweeps_side_by_side([["bad"], ["good"]], progress)
     assert error.value.returncode == 3
     assert finished == ["good"] and progress.done == 1  # the good sweep ran to its end
+
+
+def test_the_baselines_keep_their_keep_action_where_the_learner_sets_in_its_place(tmp_path):
+    overrides = ["agent=acca", "agent.use_belief=true", "agent.env.set_to=belief", "experiment=paper"]
+    keepless = evaluate_baselines([*overrides, "agent.env.keep_action=false"], tmp_path / "a.json", 1)
+    kept = evaluate_baselines(overrides, tmp_path / "b.json", 1)
+    assert keepless["fixed"]["mean_set_gap"] == 5.0  # the fixed gap kept, not set to the belief
+    for name in ("fixed", "oracle", "belief_greedy"):  # the same drives as with keep
+        assert keepless[name]["success_rate"] == kept[name]["success_rate"]
