@@ -30,7 +30,7 @@ RUN = "{weather}-seed{seed}"  # a run's folder under the grid's acca/
 TRACE = ("conservative", "aggressive")  # the drive the trace figure shows: who drives, who takes over
 
 
-class PopulationGrid(Protocol):
+class CellGrid(Protocol):
     """What a cell reads of its grid (``dqn_btom.pipeline.population.PopulationGrid``, which imports
     this module)."""
 
@@ -45,9 +45,7 @@ class PopulationGrid(Protocol):
     def run_overrides(self, weather: str, seed: int | str, runs_root: Path | None = None) -> list[str]: ...
 
 
-def evaluate_cell(
-    grid: PopulationGrid, runs_root: Path, weather: str, seed: int, threads: int
-) -> dict[str, Any]:
+def evaluate_cell(grid: CellGrid, runs_root: Path, weather: str, seed: int, threads: int) -> dict[str, Any]:
     """Every held-out driver in one weather, for the assistant of one seed and the baselines."""
     import torch
 
@@ -128,7 +126,7 @@ def env_configs(config: ACCAConfig) -> dict[str, ACCAConfig]:
     return {"oracle": oracle, "belief_greedy": base, "dqn_belief": config}
 
 
-def _trace(grid: PopulationGrid, env: ACCAEnv, held: Sequence[Any], act: Any, seed: int) -> dict[str, Any]:
+def _trace(grid: CellGrid, env: ACCAEnv, held: Sequence[Any], act: Any, seed: int) -> dict[str, Any]:
     """The drive the trace figure shows: ``TRACE[0]`` drives, ``TRACE[1]`` takes over unannounced."""
     first, second = (next(d for d in held if d.name == n) for n in TRACE)
     records = drive(env, act, first, grid.change_episodes, seed, Change(second, grid.change_after))
@@ -136,7 +134,7 @@ def _trace(grid: PopulationGrid, env: ACCAEnv, held: Sequence[Any], act: Any, se
 
 
 def _change_drives(
-    grid: PopulationGrid, held: Sequence[Any], envs: list[ACCAEnv], act: Any, seed: int
+    grid: CellGrid, held: Sequence[Any], envs: list[ACCAEnv], act: Any, seed: int
 ) -> list[dict[str, Any]]:
     """Each held-out driver, then (unannounced) the one half the range of preferred gaps away."""
     by_gap = sorted(range(len(held)), key=lambda i: envs[0].driver_preference(held[i]))
