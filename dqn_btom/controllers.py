@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -141,6 +141,13 @@ class BeliefGreedyAssistant(OracleAssistant):
 
 
 BASELINES = ("fixed", "oracle", "belief_greedy")
+
+
+def baseline_env_config(config: Any) -> Any:
+    """The ACCA config (dqn_btom/envs/acca.py) the baseline assistants drive: theirs are the actions
+    with keep (``_KEEP``), so where a learner has set in keep's place (``acca.keep_action=False``) they
+    drive the same task with keep restored."""
+    return config if config.keep_action else replace(config, keep_action=True)
 
 
 def baseline_assistants(floor: float, ceiling: float, step: float) -> dict[str, Any]:

@@ -1,12 +1,10 @@
 """Learning is real (slow): the Hydra-configured ACC and ACCA, trained on a reduced preset, beat their
 baselines on evaluation episodes they never trained on. Seeds are fixed; margins are stated per test."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
-from dqn_btom.controllers import baseline_assistants
+from dqn_btom.controllers import baseline_assistants, baseline_env_config
 from dqn_btom.dqn import Trainer
 from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP
 from dqn_btom.pipeline import config as builder
@@ -146,7 +144,7 @@ def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_bette
     config = plan.env_config
     unseen = [d for d in config.driver.held_out_drivers() if d.name in ("aggressive", "edge-long")]
     assert not {d.name for d in unseen} & {d.name for d in config.driver.training_drivers()}
-    env, still = ACCAEnv(config), ACCAEnv(replace(config, keep_action=True))  # the fixed gap keeps
+    env, still = ACCAEnv(config), ACCAEnv(baseline_env_config(config))  # the fixed gap keeps
     greedy = lambda obs, _info: agent.act(obs, eval_mode=True)  # noqa: E731
     for index, driver in enumerate(unseen):
         seed = SEEDS.metrics + index

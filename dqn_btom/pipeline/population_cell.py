@@ -10,7 +10,12 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any, Protocol
 
-from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, OracleAssistant
+from dqn_btom.controllers import (
+    BeliefGreedyAssistant,
+    FixedGapAssistant,
+    OracleAssistant,
+    baseline_env_config,
+)
 from dqn_btom.drivers.belief import BeliefConfig
 from dqn_btom.envs.acca import ACCAConfig, ACCAEnv
 from dqn_btom.pipeline import config as builder
@@ -119,9 +124,9 @@ def baselines(config: ACCAConfig) -> dict[str, Any]:
 
 def env_configs(config: ACCAConfig) -> dict[str, ACCAConfig]:
     """The env each assistant drives (oracle, belief-greedy, the DQN): the baselines speak the actions
-    with keep (``step_towards``; the fixed steps and belief variants drive belief-greedy's env), the
-    oracle's set action goes to the truth, the DQN drives the actions it learned with."""
-    base = config if config.keep_action else replace(config, keep_action=True)
+    with keep (``baseline_env_config``; the fixed steps and belief variants drive belief-greedy's env),
+    the oracle's set action goes to the truth, the DQN drives the actions it learned with."""
+    base = baseline_env_config(config)
     oracle = replace(base, set_to="truth") if config.set_to != "none" else base
     return {"oracle": oracle, "belief_greedy": base, "dqn_belief": config}
 

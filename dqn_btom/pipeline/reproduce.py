@@ -28,13 +28,13 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, replace
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from joblib import Parallel, delayed
 
-from dqn_btom.controllers import BASELINES, ClassicalACCPolicy, baseline_assistants
+from dqn_btom.controllers import BASELINES, ClassicalACCPolicy, baseline_assistants, baseline_env_config
 from dqn_btom.envs.acca import ACCAEnv
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import machine, runs
@@ -131,10 +131,8 @@ def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[st
     c = plan.env_config
     record: dict[str, Any] = {"key": key, "overrides": overrides}
     episodes, seed = cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics
-    # the baselines speak the actions with keep, whatever the learner's (acca.keep_action)
-    make_env = plan.make_env if c.keep_action else lambda: ACCAEnv(replace(c, keep_action=True))
     for name, policy in baseline_assistants(c.gap_floor, c.gap_max, c.gap_step).items():
-        record[name] = evaluate_policy(make_env(), policy.act, episodes, seed)
+        record[name] = evaluate_policy(ACCAEnv(baseline_env_config(c)), policy.act, episodes, seed)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(runs.finite(record), indent=2))
     return record
