@@ -89,8 +89,10 @@ class ClassicalACCPolicy:
 
 
 # ------------------------------------------------------------------------------ baseline assistants
-# Actions of dqn_btom/ACCA-v0: 0 = +gap_step, 1 = -gap_step, 2 = keep; 3 = set (with ``acca.set_to``).
-_INCREASE, _DECREASE, _KEEP, _SET = 0, 1, 2, 3
+# The actions of dqn_btom/ACCA-v0, defined here, upstream of the env, so that the env and the baselines
+# read one copy: +gap_step, -gap_step and keep are the paper's three suggestions; SET (with
+# ``acca.set_to``) goes at once to the legal gap nearest the belief's mean (or, oracle only, the truth).
+INCREASE, DECREASE, KEEP, SET = 0, 1, 2, 3
 
 
 def step_towards(
@@ -104,19 +106,19 @@ def step_towards(
     """
     goal = min(max(target, floor), ceiling)
     if abs(goal - set_gap) > 0.6 * step and can_set:
-        return _SET
+        return SET
     if goal > set_gap + 0.6 * step:
-        return _INCREASE
+        return INCREASE
     if goal < set_gap - 0.6 * step:
-        return _DECREASE
-    return _KEEP
+        return DECREASE
+    return KEEP
 
 
 class FixedGapAssistant:
     """Never changes the set gap (the paper's starting point: 5 s)."""
 
     def act(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
-        return _KEEP
+        return KEEP
 
 
 class OracleAssistant:
@@ -144,8 +146,8 @@ BASELINES = ("fixed", "oracle", "belief_greedy")
 
 
 def baseline_env_config(config: Any) -> Any:
-    """The ACCA config (dqn_btom/envs/acca.py) the baseline assistants drive: theirs are the actions
-    with keep (``_KEEP``), so where a learner has set in keep's place (``acca.keep_action=False``) they
+    """The ACCA config (dqn_btom/envs/acca_config.py) the baseline assistants drive: theirs are the actions
+    with keep (``KEEP``), so where a learner has set in keep's place (``acca.keep_action=False``) they
     drive the same task with keep restored."""
     return config if config.keep_action else replace(config, keep_action=True)
 
