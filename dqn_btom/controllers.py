@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -143,13 +143,6 @@ class BeliefGreedyAssistant(OracleAssistant):
 
 
 BASELINES = ("fixed", "oracle", "belief_greedy")
-
-
-def baseline_env_config(config: Any) -> Any:
-    """The ACCA config (dqn_btom/envs/acca_config.py) the baseline assistants drive: theirs are the actions
-    with keep (``KEEP``), so where a learner has set in keep's place (``acca.keep_action=False``) they
-    drive the same task with keep restored."""
-    return config if config.keep_action else replace(config, keep_action=True)
 
 
 def baseline_assistants(floor: float, ceiling: float, step: float) -> dict[str, Any]:

@@ -9,11 +9,10 @@ from dqn_btom.controllers import (
     ClassicalACCPolicy,
     ConstantTimeGapController,
     OracleAssistant,
-    baseline_env_config,
     step_towards,
 )
 from dqn_btom.envs import ACCEnv
-from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP, SET, ACCAConfig
+from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP, SET
 
 
 def run_episode(env: ACCEnv, policy: ClassicalACCPolicy, seed: int) -> tuple[bool, list[float]]:
@@ -95,10 +94,3 @@ def test_the_oracle_follows_the_truth_and_belief_greedy_the_belief():
     assert OracleAssistant(1.2, 7.0, 0.2).act({}, info) == DECREASE
     assert BeliefGreedyAssistant(1.2, 7.0, 0.2).act({}, info) == INCREASE
     assert BeliefGreedyAssistant(1.2, 7.0, 0.2, can_set=True).act({}, info) == SET
-
-
-def test_the_baselines_drive_with_keep_where_a_learner_sets_in_its_place():
-    paper = ACCAConfig(set_to="belief")
-    assert baseline_env_config(paper) is paper  # keep there already: the same task
-    restored = baseline_env_config(ACCAConfig(set_to="belief", keep_action=False, initial_set_gap=4.0))
-    assert restored.keep_action and (restored.set_to, restored.initial_set_gap) == ("belief", 4.0)

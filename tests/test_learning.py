@@ -4,9 +4,10 @@ baselines on evaluation episodes they never trained on. Seeds are fixed; margins
 import numpy as np
 import pytest
 
-from dqn_btom.controllers import baseline_assistants, baseline_env_config
+from dqn_btom.controllers import baseline_assistants
 from dqn_btom.dqn import Trainer
 from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP
+from dqn_btom.envs.acca_config import baseline_env_config
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy, set_gap_tracking
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from dqn_btom import presets
@@ -105,3 +105,10 @@ def shielded_set_gap(set_gap: float, action: int, config: ACCAConfig, target: fl
     else:
         proposed = set_gap + {INCREASE: config.gap_step, DECREASE: -config.gap_step, KEEP: 0.0}[action]
     return min(max(round(proposed, 6), config.gap_floor), config.gap_max)
+
+
+def baseline_env_config(config: ACCAConfig) -> ACCAConfig:
+    """The task the baseline assistants (dqn_btom/controllers.py) drive beside a learner on ``config``:
+    they speak the actions with keep (``KEEP``), so where the learner has set in keep's place
+    (``keep_action=False``) they drive the same task with keep restored."""
+    return config if config.keep_action else replace(config, keep_action=True)

@@ -10,14 +10,10 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any, Protocol
 
-from dqn_btom.controllers import (
-    BeliefGreedyAssistant,
-    FixedGapAssistant,
-    OracleAssistant,
-    baseline_env_config,
-)
+from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, OracleAssistant
 from dqn_btom.drivers.belief import BeliefConfig
 from dqn_btom.envs.acca import ACCAConfig, ACCAEnv
+from dqn_btom.envs.acca_config import baseline_env_config
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import runs
 from dqn_btom.pipeline.evaluate import SEEDS

@@ -34,8 +34,9 @@ from typing import Any
 
 from joblib import Parallel, delayed
 
-from dqn_btom.controllers import BASELINES, ClassicalACCPolicy, baseline_assistants, baseline_env_config
+from dqn_btom.controllers import BASELINES, ClassicalACCPolicy, baseline_assistants
 from dqn_btom.envs.acca import ACCAEnv
+from dqn_btom.envs.acca_config import baseline_env_config
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import machine, runs
 from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy

@@ -8,7 +8,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP, SET
-from dqn_btom.envs.acca_config import ACCAConfig, shielded_set_gap
+from dqn_btom.envs.acca_config import ACCAConfig, baseline_env_config, shielded_set_gap
 
 
 @pytest.mark.parametrize(
@@ -75,3 +75,10 @@ def test_under_any_config_the_schema_accepts_the_shield_keeps_the_set_gap_in_the
 def test_a_non_finite_acca_number_is_refused_in_the_python_api_too(key, bad):
     with pytest.raises(ValueError, match=f"^acca.{key} must be finite, got {bad}$"):
         ACCAConfig(**{key: bad})
+
+
+def test_the_baselines_drive_with_keep_where_a_learner_sets_in_its_place():
+    paper = ACCAConfig(set_to="belief")
+    assert baseline_env_config(paper) is paper  # keep there already: the same task
+    restored = baseline_env_config(ACCAConfig(set_to="belief", keep_action=False, initial_set_gap=4.0))
+    assert restored.keep_action and (restored.set_to, restored.initial_set_gap) == ("belief", 4.0)
