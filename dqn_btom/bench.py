@@ -29,6 +29,7 @@ def _machine() -> dict[str, Any]:
     return {
         "machine": platform.machine(),
         "cpu": machine.cpu_model(),
+        "vector_units": machine.vector_units(),
         "cpus": os.cpu_count(),
         "python": platform.python_version(),
     }

@@ -13,14 +13,19 @@ PRECISIONS = ("float32", "bfloat16", "auto")
 _NATIVE_FLAGS = ("avx512_bf16", "amx_bf16")
 
 
-def native_bfloat16(cpuinfo: str | None = None) -> bool:
-    """Whether this CPU runs bfloat16 natively (the flags of ``/proc/cpuinfo``; False where unreadable)."""
+def cpu_flags(cpuinfo: str | None = None) -> set[str]:
+    """The CPU's instruction-set flags, from ``/proc/cpuinfo`` (or ``cpuinfo``); empty where unreadable."""
     if cpuinfo is None:
         try:
             cpuinfo = Path("/proc/cpuinfo").read_text()
         except OSError:
-            return False
-    flags = {flag for line in cpuinfo.splitlines() if line.startswith("flags") for flag in line.split()}
+            return set()
+    return {flag for line in cpuinfo.splitlines() if line.startswith("flags") for flag in line.split()}
+
+
+def native_bfloat16(cpuinfo: str | None = None) -> bool:
+    """Whether this CPU runs bfloat16 natively (the flags of ``/proc/cpuinfo``; False where unreadable)."""
+    flags = cpu_flags(cpuinfo)
     return any(flag in flags for flag in _NATIVE_FLAGS)
 
 

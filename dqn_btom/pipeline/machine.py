@@ -7,6 +7,8 @@ import os
 import platform
 from pathlib import Path
 
+from dqn_btom.dqn.precision import cpu_flags, native_bfloat16
+
 
 def cpu_model() -> str:
     """The CPU's model name, from ``/proc/cpuinfo`` where there is one."""
@@ -24,6 +26,20 @@ def cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
+def vector_units(cpuinfo: str | None = None) -> str:
+    """The widest vector extension and native bfloat16, if any ("AVX-512, BF16"): one CPU model name
+    ("AMD EPYC") covers generations from AVX2 to AVX-512 with bfloat16, which train at different speeds."""
+    flags = cpu_flags(cpuinfo)
+    widest = next((name for flag, name in (("avx512f", "AVX-512"), ("avx2", "AVX2")) if flag in flags), None)
+    units = [widest] if widest else []
+    if native_bfloat16(cpuinfo):
+        units.append("BF16" + (" + AMX" if "amx_bf16" in flags else ""))
+    return ", ".join(units) or "no AVX2"
+
+
 def describe() -> str:
-    """One line: CPU model, architecture, cores, Python."""
-    return f"{cpu_model()}, {platform.machine()}, {cores()} cores, Python {platform.python_version()}"
+    """One line: CPU model, architecture, its vector units, cores, Python."""
+    return (
+        f"{cpu_model()}, {platform.machine()}, {vector_units()}, {cores()} cores, "
+        f"Python {platform.python_version()}"
+    )
