@@ -34,7 +34,9 @@ class ShieldConfig:
     two periods: the braking itself while it goes on, half of it where the lead began to brake at the
     last decision; the shield assumes ``onset`` times it (1.5: 2, that worst case, held the ACC back at
     short gaps in the wet perception's noise; docs/learned_acc.md), and, once that exceeds ``lead_brake``,
-    no less at the next decision while the lead's speed still falls."""
+    no less while the lead's speed still falls, nor after one rise that leaves it more than
+    ``lead_brake`` times the period below its speed before the braking (in the wet one misread frame
+    reads a lead braking hard as speeding up)."""
 
     enabled: bool = True
     standstill: float = 5.0
@@ -82,6 +84,8 @@ class PerceivedDistanceShield:
         self._lead_speed: float | None = None
         self._lead_decel = 0.0
         self._assumed = 0.0  # the braking assumed at the last decision
+        self._braking_from = 0.0  # the lead's speed before it was last seen braking harder than lead_brake
+        self._rises = 0  # decisions in a row its speed rose since then
         self._reckoned = 0.0  # s of dead reckoning in a row
         self._stopped = False
         self._measured = False  # whether the lead's speed estimate came from two frames, not a guess
@@ -163,8 +167,16 @@ class PerceivedDistanceShield:
         # takes ``onset`` times it, the lead's speed now that much lower
         assumed = c.onset * lead_decel
         # a lead seen braking harder than ``lead_brake`` is taken to go on braking so while its speed
-        # still falls: one noisy frame that reads its braking softer does not let the ACC accelerate
-        if self._assumed > c.lead_brake and lead_speed < before:
-            assumed = max(assumed, self._assumed)
+        # still falls, and after a rise too until its speed has come back to within ``lead_brake`` times
+        # the period of where the braking began (a misread frame) or rose at two decisions in a row (a lead
+        # driving on): one noisy frame that reads it slower or faster does not let the ACC accelerate
+        if self._assumed > c.lead_brake:
+            rising = lead_speed >= before
+            self._rises = self._rises + 1 if rising else 0
+            recovered = lead_speed >= self._braking_from - c.lead_brake * period
+            if not rising or (not recovered and self._rises < 2):
+                assumed = max(assumed, self._assumed)
+        elif assumed > c.lead_brake:
+            self._braking_from, self._rises = before, 0
         self._assumed = assumed
         return distance, max(lead_speed - assumed * period / 2, 0.0), assumed
