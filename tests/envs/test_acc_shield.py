@@ -136,24 +136,27 @@ def test_a_hand_back_while_closing_in_reads_as_closing_not_as_a_braking_lead():
     assert shield._lead_decel == 0.0 and shield._lead_speed == pytest.approx(8.0)
 
 
+def chosen_through(greedy: float, frames: list[tuple[float, float]]) -> list[float]:
+    """The accelerations a fresh shield lets through, one decision a period, for a Q-network that
+    always ranks ``greedy`` first, at each frame's perceived distance and ego speed."""
+    q_values = np.zeros(len(ACTIONS))
+    q_values[ACTIONS.index(greedy)] = 1.0
+    shield = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig())
+    return [ACTIONS[shield.choose(q_values, d, v, time=float(t))] for t, (d, v) in enumerate(frames)]
+
+
 def test_a_lead_seen_braking_hard_is_still_assumed_braking_when_the_next_frame_reads_it_softer():
     # steady at 15 m and 10 m/s, then the lead brakes: the next frame reads 12.4 m, and after the ego's
     # hardest brake 10.3 m, a noisy frame in which its braking looks slight (the traced wet collision
     # behind follow_leading_vehicle: the shield had let the ACC accelerate there)
-    accelerate = np.zeros(len(ACTIONS))
-    accelerate[ACTIONS.index(1.0)] = 1.0
-    shield = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig())
     frames = [(15.0, 10.0)] * 3 + [(12.4, 10.0), (10.3, 7.0)]
-    chosen = [ACTIONS[shield.choose(accelerate, d, v, time=float(t))] for t, (d, v) in enumerate(frames)]
+    chosen = chosen_through(1.0, frames)
     assert chosen[:3] == [1.0] * 3 and chosen[3] < 0 and chosen[4] < 0
 
 
 def test_one_frame_read_short_behind_a_steady_lead_brakes_once_and_no_longer():
-    accelerate = np.zeros(len(ACTIONS))
-    accelerate[ACTIONS.index(1.0)] = 1.0
-    shield = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig())
-    frames = [15.0] * 4 + [13.0] + [15.0] * 3
-    chosen = [ACTIONS[shield.choose(accelerate, d, 10.0, time=float(t))] for t, d in enumerate(frames)]
+    frames = [(d, 10.0) for d in [15.0] * 4 + [13.0] + [15.0] * 3]
+    chosen = chosen_through(1.0, frames)
     assert chosen[4] < 0 and chosen[:4] + chosen[5:] == [1.0] * 7
 
 
@@ -162,20 +165,14 @@ def test_a_lead_seen_braking_hard_is_still_assumed_braking_when_the_next_frame_r
     # after the ego's hardest brake 13.6 m, a frame read 0.4 m far and the one before 1.3 m short, so
     # the lead's speed seems to rise (the wet collision behind follow_leading_vehicle traced on an
     # AVX-512 machine, docs/learned_acc.md: the shield had let the ACC accelerate there)
-    accelerate = np.zeros(len(ACTIONS))
-    accelerate[ACTIONS.index(2.0)] = 1.0
-    shield = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig())
     frames = [(18.6, 10.0)] * 3 + [(15.2, 10.0), (13.6, 6.5)]
-    chosen = [ACTIONS[shield.choose(accelerate, d, v, time=float(t))] for t, (d, v) in enumerate(frames)]
+    chosen = chosen_through(2.0, frames)
     assert chosen[:3] == [2.0] * 3 and chosen[3] < 0 and chosen[4] < 0
 
 
 def test_a_lead_that_drives_on_after_braking_is_believed_after_two_rises():
     # the lead brakes hard, then the gap opens 1 m per period at two decisions in a row: the first rise
     # leaves its speed well below where the braking began (still braking), the second is believed
-    accelerate = np.zeros(len(ACTIONS))
-    accelerate[ACTIONS.index(1.0)] = 1.0
-    shield = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig())
     frames = [(20.0, 8.0)] * 3 + [(17.0, 8.0), (13.0, 6.0), (14.0, 6.0), (15.0, 6.0)]
-    chosen = [ACTIONS[shield.choose(accelerate, d, v, time=float(t))] for t, (d, v) in enumerate(frames)]
+    chosen = chosen_through(1.0, frames)
     assert chosen[3] < 0 and chosen[4] < 0 and chosen[5] < 0 and chosen[6] == 1.0
