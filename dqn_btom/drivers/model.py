@@ -74,7 +74,6 @@ class DriverModel:
 
     def __init__(self, config: DriverConfig, weather: Weather) -> None:
         self.config = config
-        self.weather = weather
         lost = 1.0 - weather.visibility
         self.sigma = config.perception_noise + config.perception_noise_visibility * lost
         offset = config.weather_offsets.get(weather.name, config.visibility_offset * lost)
