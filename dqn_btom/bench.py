@@ -137,11 +137,10 @@ _VARIANTS = (
 
 def bench_dqn_update(seconds: float) -> Iterator[Result]:
     """One DQN update (online + target forward, backward, Adam), batch 32, 72x128 RGB, 2 threads."""
-    import torch
-
     from dqn_btom.dqn import DQNAgent, DQNConfig, NetworkConfig, ReplayBuffer, count_macs, count_parameters
+    from dqn_btom.dqn.threads import use_threads
 
-    torch.set_num_threads(2)
+    use_threads(2)
     space = _acc_space()
     for backbone, precision in _VARIANTS:
         config = DQNConfig(batch_size=32, precision=precision, network=NetworkConfig(backbone=backbone))
@@ -220,8 +219,7 @@ def _sb3_rate(steps: int) -> float | None:
         from stable_baselines3.common.callbacks import BaseCallback
     except ImportError:
         return None
-    import torch
-
+    from dqn_btom.dqn.threads import use_threads
     from dqn_btom.envs import ACCEnv
 
     class EpisodeMarks(BaseCallback):
@@ -234,7 +232,7 @@ def _sb3_rate(steps: int) -> float | None:
                 self.marks.append((time.perf_counter(), self.num_timesteps))
             return True
 
-    torch.set_num_threads(2)
+    use_threads(2)
     policy = {"net_arch": [], "features_extractor_kwargs": {"cnn_output_dim": 256}}
     model = DQN(
         "MultiInputPolicy",

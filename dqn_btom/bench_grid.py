@@ -35,12 +35,11 @@ def _updates_per_second(
 ) -> None:
     """One job: the grid's network for ``agent_name`` (its camera and settings: the grid's ``overrides``)
     on one thread, updated on replayed env steps."""
-    import torch
-
     from dqn_btom.dqn import DQNAgent, ReplayBuffer, goals
+    from dqn_btom.dqn.threads import use_threads
     from dqn_btom.pipeline import config as builder
 
-    torch.set_num_threads(1)
+    use_threads(1)
     _, plan = builder.compose_plan(
         [f"agent={agent_name}", "experiment=paper", *overrides, f"agent.dqn.precision={precision}"]
     )
@@ -67,12 +66,11 @@ def _decisions_per_second(overrides: list[str], seconds: float, batch: int, queu
     """One job: the grid's ACC network (untrained: the time does not depend on the weights) perceiving
     ACC-v0 frames on one thread: one at a time (``batch`` 1), as the learned ACC does at each of its
     decisions, or ``batch`` at once, as in the population grid's drives side by side."""
-    import torch
-
     from dqn_btom.dqn import DQNAgent, goals
+    from dqn_btom.dqn.threads import use_threads
     from dqn_btom.pipeline import config as builder
 
-    torch.set_num_threads(1)
+    use_threads(1)
     _, plan = builder.compose_plan(["agent=acc", "experiment=paper", *overrides])
     env, dqn = plan.make_env(), plan.dqn
     extras = goals.replay_extras(env, dqn.aux_weight, dqn.relabel_fraction, 0)

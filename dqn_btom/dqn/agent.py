@@ -75,16 +75,12 @@ class DQNAgent:
             self.steps += 1
             if self.rng.random() < epsilon:
                 return int(self.rng.integers(self.n_actions))
-        net = self._for_one(self.greedy if eval_mode else self.online)
-        with torch.inference_mode(), self._autocast():
-            q = net(self._tensors(obs, batched=False))
-        return int(q.argmax(dim=1).item())
+        q, _ = self._one(self.greedy if eval_mode else self.online, obs)
+        return int(np.argmax(q))
 
     def perceive(self, obs: Observation) -> tuple[np.ndarray, np.ndarray | None]:
         """Q(obs, .) and the auxiliary head's prediction (None without one) for one observation."""
-        with torch.inference_mode(), self._autocast():
-            q, aux = self._for_one(self.greedy).forward_with_aux(self._tensors(obs, batched=False))
-        return q[0].float().numpy(), None if aux is None else aux[0].float().numpy()
+        return self._one(self.greedy, obs)
 
     def perceive_many(self, observations: list[Observation]) -> list[tuple[np.ndarray, np.ndarray | None]]:
         """:meth:`perceive` for several observations in one batched forward pass of the greedy network
@@ -100,13 +96,18 @@ class DQNAgent:
         aux_rows = None if aux is None else aux.float().numpy()
         return [(q_rows[i], None if aux_rows is None else aux_rows[i]) for i in range(len(observations))]
 
-    def _for_one(self, net: QNetwork) -> QNetwork:
-        """``net`` for a single observation: its separable convolutions folded (dqn/acting.py), about
-        half the time of a batch-1 forward pass, the same Q-values up to float rounding."""
+    def _one(self, net: QNetwork, obs: Observation) -> tuple[np.ndarray, np.ndarray | None]:
+        """``net.forward_with_aux`` on one observation: in NumPy with its separable convolutions folded
+        (dqn/acting.py; less than half the time of PyTorch at batch 1, the same Q-values up to float
+        rounding), or through PyTorch under bfloat16 autocast, whose rounding is that setting's point."""
         if id(net) not in self._acting:
-            self._acting[id(net)] = acting_copy(net)
-        folded = self._acting[id(net)]
-        return net if folded is None else folded.network()  # type: ignore[return-value]
+            self._acting[id(net)] = None if self._bfloat16 else acting_copy(net)
+        copy = self._acting[id(net)]
+        if copy is not None:
+            return copy(obs)
+        with torch.inference_mode(), self._autocast():
+            q, aux = net.forward_with_aux(self._tensors(obs, batched=False))
+        return q[0].float().numpy(), None if aux is None else aux[0].float().numpy()
 
     def _weights_changed(self) -> None:
         for folded in self._acting.values():

@@ -29,6 +29,7 @@ from dqn_btom.dqn import checkpoint, goals
 from dqn_btom.dqn.agent import DQNAgent
 from dqn_btom.dqn.config import DQNConfig
 from dqn_btom.dqn.replay import ReplayBuffer
+from dqn_btom.dqn.threads import use_threads
 
 LAST = "last.pt"
 BEST = "best.pt"
@@ -114,7 +115,7 @@ class Trainer:
     ) -> None:
         self.dqn, self.config, self.run_dir = dqn, config, Path(run_dir)
         self.score = score  # what "best" means at each evaluation (higher is better); default: mean return
-        torch.set_num_threads(config.threads)
+        use_threads(config.threads)
         self.env = make_env()
         self.eval_env = make_env()
         self.relabel = goals.relabelling(self.env, dqn.relabel_fraction, dqn.relabel_future)

@@ -25,6 +25,7 @@ import torch
 
 from dqn_btom.controllers import ClassicalACCPolicy
 from dqn_btom.dqn import NetworkConfig, QNetwork
+from dqn_btom.dqn.threads import use_threads
 from dqn_btom.envs import ACCConfig
 from dqn_btom.pipeline.evaluate import set_gap_tracking
 from dqn_btom.world import CameraConfig, World, WorldConfig
@@ -118,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         camera = CameraConfig(height=args.camera[0], width=args.camera[1], fov_deg=args.fov)
     except ValueError as error:
         parser.error(str(error))
-    torch.set_num_threads(args.threads)
+    use_threads(args.threads)
     for weather in args.weathers:
         print(json.dumps({"name": "control_ceiling", **control_ceiling(weather)}), flush=True)
         if not args.skip_probe:

@@ -48,11 +48,10 @@ class CellGrid(Protocol):
 
 def evaluate_cell(grid: CellGrid, runs_root: Path, weather: str, seed: int, threads: int) -> dict[str, Any]:
     """Every held-out driver in one weather, for the assistant of one seed and the baselines."""
-    import torch
-
+    from dqn_btom.dqn.threads import use_threads
     from dqn_btom.pipeline.train import load_agent
 
-    torch.set_num_threads(threads)
+    use_threads(threads)
     root = (runs_root / grid.name).resolve()
     _, plan = builder.compose_plan(grid.run_overrides(weather, seed, runs_root))
     config = plan.env_config

@@ -121,9 +121,9 @@ def _baseline_overrides(grid: Grid, root: Path, driver: str, weather: str, seed:
 
 def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[str, Any]:
     """Fixed gap, oracle and belief-greedy on one ACCA env, evaluated as the DQN runs are; cached by key."""
-    import torch
+    from dqn_btom.dqn.threads import use_threads
 
-    torch.set_num_threads(threads)
+    use_threads(threads)
     cfg, plan = builder.compose_plan(overrides)
     config = builder.resolved(cfg)
     key = runs.run_key({**config, "baselines": BASELINES}, runs.inputs_of(config))

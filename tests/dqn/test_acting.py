@@ -1,5 +1,6 @@
-"""The acting copy: separable convolutions folded into dense ones compute the same Q-values, and the copy
-follows every change of its source's weights (updates, loaded checkpoints)."""
+"""The acting copy: the network's forward pass for one observation in NumPy, separable convolutions folded,
+computes the same Q-values and affordances, and follows every change of its source's weights (updates,
+loaded checkpoints)."""
 
 import gymnasium as gym
 import numpy as np
@@ -8,9 +9,8 @@ import torch
 
 from dqn_btom.dqn.acting import acting_copy
 from dqn_btom.dqn.agent import DQNAgent
-from dqn_btom.dqn.backbones import SeparableConv
 from dqn_btom.dqn.config import DQNConfig
-from dqn_btom.dqn.networks import NetworkConfig, QNetwork
+from dqn_btom.dqn.networks import HeadConfig, NetworkConfig, QNetwork
 from dqn_btom.dqn.replay import Batch
 
 IMAGES = gym.spaces.Dict(
@@ -27,31 +27,65 @@ def observations(n: int, seed: int = 0) -> dict[str, torch.Tensor]:
     }
 
 
-@pytest.mark.parametrize("channels_last", [True, False])
-def test_the_folded_copy_computes_the_same_q_values_and_affordances_with_no_separable_convolution(
-    channels_last,
-):
-    torch.manual_seed(0)
-    net = QNetwork(IMAGES, 4, NetworkConfig(**{**CNN.__dict__, "channels_last": channels_last}), 3)
-    folded = acting_copy(net).network()
-    assert not any(isinstance(m, SeparableConv) for m in folded.modules())
-    assert sum(isinstance(m, SeparableConv) for m in net.modules()) == 8  # the source keeps its own
-    obs = observations(8)
+def forward_in_torch(net: QNetwork, obs: dict[str, np.ndarray] | np.ndarray):
+    batch = {k: torch.from_numpy(v[None]) for k, v in obs.items()} if isinstance(obs, dict) else obs[None]
     with torch.no_grad():
-        (q, aux), (q_folded, aux_folded) = net.forward_with_aux(obs), folded.forward_with_aux(obs)
-    torch.testing.assert_close(q_folded, q, rtol=1e-5, atol=1e-6)
-    torch.testing.assert_close(aux_folded, aux, rtol=1e-5, atol=1e-6)
+        q, aux = net.forward_with_aux(batch if isinstance(obs, dict) else torch.from_numpy(batch))
+    return q[0].numpy(), None if aux is None else aux[0].numpy()
+
+
+HEADS = {
+    "plain": (HeadConfig(), 0),
+    "dueling, auxiliary head": (HeadConfig(depth=2, dueling=True), 3),
+    "affordances beside the image": (HeadConfig(affordances=True), 3),
+    "affordances only": (HeadConfig(dueling=True, affordances=True, sees_image=False), 3),
+}
+
+
+@pytest.mark.parametrize("channels_last", [True, False])
+@pytest.mark.parametrize("head", list(HEADS))
+def test_the_numpy_copy_computes_the_q_values_and_affordances_of_the_network(channels_last, head):
+    torch.manual_seed(0)
+    head_config, aux_outputs = HEADS[head]
+    config = NetworkConfig(**{**CNN.__dict__, "channels_last": channels_last, "head": head_config})
+    net = QNetwork(IMAGES, 4, config, aux_outputs)
+    copy = acting_copy(net)
+    batch = observations(6)
+    for i in range(6):
+        obs = {k: v[i].numpy() for k, v in batch.items()}
+        (q, aux), (q_torch, aux_torch) = copy(obs), forward_in_torch(net, obs)
+        assert q.dtype == np.float32 and q.shape == (4,)
+        np.testing.assert_allclose(q, q_torch, rtol=1e-5, atol=1e-6)
+        if aux_outputs:
+            np.testing.assert_allclose(aux, aux_torch, rtol=1e-5, atol=1e-6)
+        else:
+            assert aux is None and aux_torch is None
 
 
 @pytest.mark.parametrize(
-    ("backbone", "space"),
+    ("backbone", "space", "obs"),
     [
-        ("nature", gym.spaces.Box(0, 255, (36, 36, 3), np.uint8)),
-        ("mlp", gym.spaces.Box(-1.0, 1.0, (2,), np.float32)),
+        ("nature", gym.spaces.Box(0, 255, (36, 40, 3), np.uint8), None),
+        ("mlp", gym.spaces.Box(-1.0, 1.0, (2,), np.float32), np.array([0.3, -0.7], np.float32)),
     ],
 )
-def test_a_network_without_separable_convolutions_has_no_copy(backbone, space):
-    assert acting_copy(QNetwork(space, 3, NetworkConfig(backbone=backbone))) is None
+def test_the_numpy_copy_computes_the_other_backbones_too(backbone, space, obs):
+    torch.manual_seed(1)
+    if obs is None:  # nature flattens its last map: the copy must keep PyTorch's (C, H, W) order
+        space = gym.spaces.Dict({"image": space})
+        obs = {"image": np.random.default_rng(0).integers(0, 256, (36, 40, 3)).astype(np.uint8)}
+    net = QNetwork(space, 3, NetworkConfig(backbone=backbone, hidden=16))
+    np.testing.assert_allclose(acting_copy(net)(obs)[0], forward_in_torch(net, obs)[0], rtol=1e-5, atol=1e-6)
+
+
+def test_a_network_with_a_module_the_copy_does_not_know_acts_through_pytorch_alike():
+    a = make_agent()
+    a.online.backbone[1].body[0] = torch.nn.GELU()  # an entry block's first activation
+    assert acting_copy(a.online) is None
+    obs = {k: v[0] for k, v in image_batch(seed=4).obs.items()}
+    q_torch = q_of_the_network(a.online, obs)
+    np.testing.assert_allclose(a.perceive(obs)[0], q_torch, rtol=1e-5, atol=1e-6)
+    assert a.act(obs, eval_mode=True) == int(np.argmax(q_torch))
 
 
 def image_batch(seed: int, n: int = 16) -> Batch:
@@ -124,3 +158,19 @@ def test_perceiving_many_vectors_without_an_auxiliary_head():
         assert aux is None
     ((q, aux),) = a.perceive_many(vectors[:1])  # a batch of one (the last drive still running)
     np.testing.assert_allclose(q, a.perceive(vectors[0])[0], rtol=1e-5, atol=1e-6)
+
+
+def test_the_numpy_copy_follows_any_stride_padding_and_pool_of_plain_convolutions():
+    torch.manual_seed(3)
+    net = QNetwork(IMAGES, 3, CNN)
+    net.backbone = torch.nn.Sequential(  # every case the grid's backbones do not have, same feature size
+        torch.nn.Conv2d(3, 6, 1, padding=1),
+        torch.nn.ReLU(),
+        torch.nn.Conv2d(6, 8, (3, 2), stride=(2, 1), padding=(0, 1)),
+        torch.nn.MaxPool2d(2),
+        torch.nn.Conv2d(8, net.image_features, 3, stride=2, padding=1, bias=False),
+        torch.nn.AdaptiveAvgPool2d(1),
+        torch.nn.Flatten(),
+    )
+    obs = {k: v[0].numpy() for k, v in observations(1, seed=5).items()}
+    np.testing.assert_allclose(acting_copy(net)(obs)[0], forward_in_torch(net, obs)[0], rtol=1e-5, atol=1e-6)
