@@ -93,10 +93,14 @@ class DriverModel:
         Shapes broadcast; the last axis of the result holds the three actions.
         """
         d = (np.asarray(perceived_gap, np.float64) - np.asarray(theta, np.float64)) / self.config.tolerance
-        logits = self.config.rationality * np.stack((np.zeros_like(d), -d - 1.0, d - 1.0), axis=-1)
-        logits -= logits.max(axis=-1, keepdims=True)
-        weights = np.exp(logits)
-        return weights / weights.sum(axis=-1, keepdims=True)
+        # one array per action, stacked only at the end: on the observer's (grid x nodes) a sixth of the
+        # time of max and sum over a stacked last axis of three, with the same numbers (the same sums in
+        # the same order; checked bit for bit on 20,000 gaps, docs/performance.md)
+        logits = [self.config.rationality * u for u in (np.zeros_like(d), -d - 1.0, d - 1.0)]
+        peak = np.maximum(np.maximum(logits[0], logits[1]), logits[2])
+        weights = [np.exp(logit - peak) for logit in logits]
+        total = weights[0] + weights[1] + weights[2]
+        return np.stack([w / total for w in weights], axis=-1)
 
     def decide(self, gap: float, rng: np.random.Generator) -> int:
         """The simulated driver's action at a true ``gap``: perceive it, then choose."""
