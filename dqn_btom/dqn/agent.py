@@ -102,17 +102,17 @@ class DQNAgent:
         rounding), or through PyTorch under bfloat16 autocast, whose rounding is that setting's point."""
         if id(net) not in self._acting:
             self._acting[id(net)] = None if self._bfloat16 else acting_copy(net)
-        copy = self._acting[id(net)]
-        if copy is not None:
-            return copy(obs)
+        acting = self._acting[id(net)]
+        if acting is not None:
+            return acting(obs)
         with torch.inference_mode(), self._autocast():
             q, aux = net.forward_with_aux(self._tensors(obs, batched=False))
         return q[0].float().numpy(), None if aux is None else aux[0].float().numpy()
 
     def _weights_changed(self) -> None:
-        for folded in self._acting.values():
-            if folded is not None:
-                folded.invalidate()
+        for acting in self._acting.values():
+            if acting is not None:
+                acting.invalidate()
 
     def q_values(self, obs: Observation) -> np.ndarray:
         """Q(obs, .) for a batch of observations, as numpy."""
