@@ -18,7 +18,7 @@ fixed_steps: [1.1, 1.25, 1.35, 1.45, 1.5, 1.75, 1.8, 2.1, 2.25, 2.8]
 beliefs:
   plain: {}
   hazard: {hazard: 0.03}
-  change_detector: {change_threshold: 12.0}
+  change_detector: {change_threshold: 11.0, change_allowance: 0.05}
 # the assistant acts with the moving average of its weights: 94.1 -> 94.7% clear, 85.7 -> 88.4% wet
 # (docs/population.md); beyond the paper, a fourth action sets the gap the belief suggests at once
 # (agent.env.set_to=belief; the baselines use it too): the set gap settles within 5 interventions
@@ -27,7 +27,12 @@ beliefs:
 # training drivers 92% of the time in clear noon (belief-greedy, classical ACC; docs/population.md)
 # gamma 0.5 (agent=acca's 0.9 elsewhere): a 20 s horizon; with the set action a choice's cost shows
 # within an interval or two: 96.5 -> 96.9% clear, 84.9 -> 86.2% wet (docs/population.md, "The horizon")
-overrides: [agent.env.belief.change_threshold=12.0, agent.env.belief.drift=0.0175, agent.dqn.policy_ema=0.01,
+# the change detector: an allowance of 0.05 nats per observation (quiet stretches drain Page's statistic,
+# so the restarted belief has seen only the new driver), 11 nats: the lowest threshold with at most 0.5
+# false alarms per 10 h on 48 training drivers in both weathers, changes flagged within 2 interventions
+# 100% there (python -m dqn_btom.pipeline.detector_calibration; docs/population.md, "The change detector")
+overrides: [agent.env.belief.change_threshold=11.0, agent.env.belief.change_allowance=0.05,
+            agent.env.belief.drift=0.0175, agent.dqn.policy_ema=0.01,
             agent.dqn.gamma=0.5,
             agent.env.set_to=belief,
             agent.env.acc.world.camera.height=36, agent.env.acc.world.camera.width=64,

@@ -12,9 +12,9 @@ A random walk follows a preference that drifts, not a driver who hands the wheel
 standard answers are options of the same filter: hazard-rate forgetting (``hazard``: with probability
 h per prediction the driver may be anyone, b <- (1 - h) b + h prior, the transition of Adams & MacKay's
 change-point model summed over run lengths) and a change detector (``change_threshold``: Page's CUSUM
-of the log predictive ratio between a belief restarted from the prior and the running one; above the
-threshold the change is flagged and the restarted belief, which has seen only the new driver, replaces
-the old one).
+of the log predictive ratio between a belief restarted from the prior and the running one, less an
+allowance per observation, ``change_allowance``; above the threshold the change is flagged and the
+restarted belief, which has seen only the new driver, replaces the old one).
 
 :class:`InversePlanner` supplies the likelihoods from the driver model itself: an action the driver took
 (or did not take) at a gap the ADAS measured, and the gap at which the driver handed control back.
@@ -36,7 +36,9 @@ from dqn_btom.drivers.model import DriverModel
 @dataclass(frozen=True)
 class BeliefConfig:
     """Grid of preferred gaps (s), the drift of preferences per prediction step (s), the hazard of a
-    new driver per prediction step and the change detector's threshold (nats; 0: no detector)."""
+    new driver per prediction step, the change detector's threshold (nats; 0: no detector) and its
+    allowance (nats taken off every observation's log ratio, Page's reference value: quiet stretches
+    bring the statistic back to zero, so the restarted belief stays fresh and a change shows at once)."""
 
     low: float = 0.5
     high: float = 8.0
@@ -44,6 +46,7 @@ class BeliefConfig:
     drift: float = 0.02
     hazard: float = 0.0
     change_threshold: float = 0.0
+    change_allowance: float = 0.0
 
     def __post_init__(self) -> None:
         presets.require_finite(self, "belief")
@@ -58,6 +61,10 @@ class BeliefConfig:
         if not (math.isfinite(self.change_threshold) and self.change_threshold >= 0):
             raise ValueError(
                 f"belief change_threshold must be a finite number >= 0, got {self.change_threshold}"
+            )
+        if not (math.isfinite(self.change_allowance) and self.change_allowance >= 0):
+            raise ValueError(
+                f"belief change_allowance must be a finite number >= 0, got {self.change_allowance}"
             )
 
 
@@ -98,6 +105,7 @@ class BeliefFilter:
     def reset(self) -> None:
         self.log_belief = self._prior()
         self.changes = 0  # changes of driver flagged since the reset
+        self.last_log_ratio = 0.0  # the detector's last increment (a calibration replays them: update)
         self._restart()
 
     def _prior(self) -> np.ndarray:
@@ -122,7 +130,9 @@ class BeliefFilter:
 
     def update(self, log_likelihood: np.ndarray) -> bool:
         """Multiply in P(o | s') (given as a log, per grid point) and renormalise. Returns whether the
-        change detector flagged a new driver with this observation."""
+        change detector flagged a new driver with this observation; ``last_log_ratio`` keeps the
+        observation's log predictive ratio, so a recorded run can replay the detector at any threshold
+        (``dqn_btom.pipeline.detector_calibration``)."""
         log_likelihood = np.asarray(log_likelihood, np.float64)
         if log_likelihood.shape != self.grid.shape:
             raise ValueError(f"likelihood has shape {log_likelihood.shape}, the grid {self.grid.shape}")
@@ -132,7 +142,8 @@ class BeliefFilter:
             return False
         fresh = self._fresh + log_likelihood
         # Page's CUSUM of log p(o | restarted) - log p(o | running): both beliefs are normalised
-        self._cusum += (_logsumexp(fresh) - _logsumexp(posterior)).item()
+        self.last_log_ratio = (_logsumexp(fresh) - _logsumexp(posterior)).item()
+        self._cusum += self.last_log_ratio - self.config.change_allowance
         self.log_belief, self._fresh = _normalised(posterior), _normalised(fresh)
         if self._cusum <= 0:
             self._restart()  # the running belief explains the data at least as well

@@ -29,6 +29,7 @@ class Tick:
 
     intervention: int | None = None  # BRAKE or ACCELERATE when the driver decided to intervene now
     revealed_gap: float | None = None  # the gap at which the driver handed back now
+    flagged: bool = False  # the observer's change detector flagged a new driver at this step
 
 
 _QUIET = Tick()  # most physics steps: nothing happened (one shared instance on the hot path)
@@ -59,10 +60,11 @@ class Takeover:
         """Advance the driver to time ``now`` at time gap ``gap``; the random draws come from ``rng``."""
         config = self.driver.config
         intervention = revealed = None
+        flagged = False
         if not self.engaged and now >= self.next_check - _EPS:
             self.next_check += config.check_interval
             decision = self.driver.decide(gap, rng)
-            self.observer.observe_action(gap, decision)  # a quiet check is evidence too
+            flagged = self.observer.observe_action(gap, decision)  # a quiet check is evidence too
             if decision != NONE:
                 intervention = self.direction = decision
                 self.pending = now + config.reaction_time
@@ -73,9 +75,11 @@ class Takeover:
         if self.in_control:
             if abs(gap - self.release_at) <= config.release_band:
                 self.in_control, revealed = False, gap
-                self.observer.observe_release(gap)
+                flagged |= self.observer.observe_release(gap)
                 self.next_check = now + config.check_interval
             elif now - self.taken_at > config.max_intervention:
                 self.in_control = False  # gives up without a clear preference: no evidence
                 self.next_check = now + config.check_interval
-        return _QUIET if intervention is None and revealed is None else Tick(intervention, revealed)
+        if intervention is None and revealed is None and not flagged:
+            return _QUIET
+        return Tick(intervention, revealed, flagged)

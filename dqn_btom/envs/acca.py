@@ -189,6 +189,7 @@ class ACCAEnv(gym.Env):
         revealed: float | None = None
         driver_zones: set[Zone] = set()  # the zones the ego passed through with the driver in control
         min_gap_acc, speed_sum, interventions = math.inf, 0.0, 0
+        to_flag: int | None = None  # the interventions up to the step a change was first flagged
         for _ in range(self._physics_per_interval):
             gap = world.time_gap
             tick = takeover.tick(world.time, gap, self.np_random)
@@ -197,6 +198,8 @@ class ACCAEnv(gym.Env):
                 interventions += 1
             if tick.revealed_gap is not None:
                 revealed = tick.revealed_gap
+            if tick.flagged and to_flag is None:
+                to_flag = interventions
             if takeover.in_control:
                 driver_zones.add(world.zone)
                 accel = _DRIVER_CONTROL.acceleration(
@@ -218,6 +221,7 @@ class ACCAEnv(gym.Env):
             "mean_speed": speed_sum / self._physics_per_interval,
             "min_gap_acc": min_gap_acc,
             "interventions": interventions,
+            "interventions_to_flag": interventions if to_flag is None else to_flag,
         }
 
     # ------------------------------------------------------------------------------ run state
@@ -266,6 +270,8 @@ class ACCAEnv(gym.Env):
             "zone": self.world.zone.label,
             "min_gap_acc": outcome.get("min_gap_acc", math.inf),
             "interventions": outcome.get("interventions", 0),
+            # those up to the first change flagged in the interval (all of them where none was)
+            "interventions_to_flag": outcome.get("interventions_to_flag", 0),
             "belief_mean": self.belief.mean,
             "belief_std": self.belief.std,
             "preferred_gap": self.driver.preferred_gap,  # the truth, for the oracle baseline and tests only

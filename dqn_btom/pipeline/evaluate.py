@@ -31,6 +31,7 @@ class EvaluationSeeds:
     checkpoint_choice: int = 10_000  # k + this: the trainer's evaluations that pick best.pt
     metrics: int = 20_000  # k + this: a run's metrics.json, the baselines and the control ceiling
     reevaluation: int = 30_000  # k + this: dqn-btom-eval on a saved checkpoint
+    calibration: int = 40_000  # k + this: the change detector's calibration on training drivers
 
 
 SEEDS = EvaluationSeeds()

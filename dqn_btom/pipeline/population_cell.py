@@ -137,8 +137,7 @@ def _change_drives(
     grid: CellGrid, held: Sequence[Any], envs: list[ACCAEnv], act: Any, seed: int
 ) -> list[dict[str, Any]]:
     """Each held-out driver, then (unannounced) the one half the range of preferred gaps away."""
-    by_gap = sorted(range(len(held)), key=lambda i: envs[0].driver_preference(held[i]))
-    pairs = [(first, by_gap[(k + len(by_gap) // 2) % len(by_gap)]) for k, first in enumerate(by_gap)]
+    pairs = change_pairs(envs[0], held)
     drives = [
         Drive(held[first], grid.change_episodes, seed + first, Change(held[second], grid.change_after))
         for first, second in pairs
@@ -149,6 +148,13 @@ def _change_drives(
         row = change_metrics(records, grid.change_after, config.gap_floor, config.gap_max)
         rows.append({"driver": held[first].name, "then": held[second].name, **row})
     return rows
+
+
+def change_pairs(env: ACCAEnv, drivers: Sequence[Any]) -> list[tuple[int, int]]:
+    """(who drives, who takes over) as indices into ``drivers``: each driver, then the one half the
+    range of preferred gaps (in ``env``'s weather) away."""
+    by_gap = sorted(range(len(drivers)), key=lambda i: env.driver_preference(drivers[i]))
+    return [(first, by_gap[(k + len(by_gap) // 2) % len(by_gap)]) for k, first in enumerate(by_gap)]
 
 
 def _describe(env: ACCAEnv, drivers: Sequence[Any]) -> list[dict[str, Any]]:

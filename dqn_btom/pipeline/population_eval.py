@@ -58,6 +58,7 @@ def drive(
                     "gap": info["gap"],
                     "success": info["success"],
                     "interventions": info["interventions"],
+                    "interventions_to_flag": info["interventions_to_flag"],
                     "collision": info["collision"],
                     "preferred_gap": info["preferred_gap"],
                     "tolerance": env.driver.config.tolerance,
@@ -156,16 +157,17 @@ def drive_metrics(records: Sequence[dict[str, Any]], interval: float, floor: flo
 
 def change_metrics(records: Sequence[dict[str, Any]], after: int, floor: float, ceiling: float) -> dict:
     """After the change at interval ``after``: the new driver's interventions until the change was flagged
-    (inf: never), until the set gap settled within their tolerance, and flags raised before the change."""
+    (inf: never; those of the flagged interval up to the flag), until the set gap settled within their
+    tolerance, and flags raised before the change."""
     before, later = records[:after], records[after:]
     flagged_before = int(before[-1]["changes_flagged"]) if before else 0
     delay = math.inf
     count = 0
     for r in later:
-        count += r["interventions"]
         if r["changes_flagged"] > flagged_before:
-            delay = float(count)
+            delay = float(count + r["interventions_to_flag"])
             break
+        count += r["interventions"]
     return {
         "flag_interventions": delay,
         "settle_interventions": interventions_before(later, settled_at(later, floor, ceiling)),

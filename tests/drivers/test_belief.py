@@ -273,6 +273,8 @@ def test_the_credible_interval_holds_its_mass():
         ({"hazard": float("nan")}, "belief.hazard must be finite, got nan"),
         ({"change_threshold": -1.0}, "belief change_threshold must be a finite number >= 0, got -1.0"),
         ({"change_threshold": float("inf")}, "belief.change_threshold must be finite, got inf"),
+        ({"change_allowance": -0.1}, "belief change_allowance must be a finite number >= 0, got -0.1"),
+        ({"change_allowance": float("nan")}, "belief.change_allowance must be finite, got nan"),
         ({"drift": float("nan")}, "belief.drift must be finite, got nan"),
     ],
 )
@@ -313,6 +315,34 @@ def test_the_change_detector_adds_up_weak_evidence_before_it_flags():
     # a threshold below one nat flags the same change too, and sooner
     low = BeliefConfig(low=1.0, high=3.0, step=1.0, drift=0.0, change_threshold=0.5)
     assert True in _weak_evidence_for_a_new_driver(BeliefFilter(low))[: flags.index(True)]
+
+
+def test_the_allowance_drains_the_statistic_so_the_restarted_belief_starts_afresh():
+    def after_quiet_stretch(allowance):
+        config = BeliefConfig(
+            low=1.0, high=3.0, step=1.0, drift=0.0, change_threshold=5.0, change_allowance=allowance
+        )
+        belief = BeliefFilter(config)
+        for _ in range(30):
+            belief.update(np.log([0.9, 0.05, 0.05]))
+        belief.update(np.log([0.3, 0.35, 0.4]))  # the statistic rises a little
+        rise = belief.detector_state()["cusum"]
+        for _ in range(20):
+            belief.update(np.zeros(3))  # observations that tell the two beliefs nothing apart: ratio 0
+        return rise, belief.detector_state()
+
+    rise, kept = after_quiet_stretch(0.0)
+    assert rise > 0 and kept["cusum"] == pytest.approx(rise)  # without it, it stays up...
+    assert not np.allclose(kept["fresh"], -np.log(3))  # ...and the restarted belief keeps its evidence
+    _, drained = after_quiet_stretch(0.05)
+    assert drained["cusum"] == 0.0 and np.allclose(drained["fresh"], -np.log(3))
+
+
+def test_evidence_weaker_than_the_allowance_never_adds_up_to_a_flag():
+    weak = dict(low=1.0, high=3.0, step=1.0, drift=0.0, change_threshold=3.0)
+    assert True in _weak_evidence_for_a_new_driver(BeliefFilter(BeliefConfig(**weak)))
+    strict = BeliefConfig(**weak, change_allowance=0.5)
+    assert True not in _weak_evidence_for_a_new_driver(BeliefFilter(strict))
 
 
 def test_the_change_detector_resumes_from_its_state_as_if_never_stopped():

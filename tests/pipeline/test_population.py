@@ -16,7 +16,8 @@ def test_the_shipped_grid_loads_and_every_run_composes():
     grid = PopulationGrid.load("experiments/population.yaml")
     for weather in grid.weathers:
         _, plan = builder.compose_plan(grid.run_overrides(weather, grid.seeds[0]))
-        assert plan.env_config.belief.change_threshold == 12.0
+        assert plan.env_config.belief.change_threshold == 11.0
+        assert plan.env_config.belief.change_allowance == 0.05
         assert plan.env_config.set_to == "belief"  # the set action, beyond the paper's three
         assert len(plan.env_config.driver.held_out_drivers()) == 24
 
@@ -66,12 +67,13 @@ def test_a_bad_override_in_the_grid_fails_before_anything_runs(tmp_path, capsys)
     assert not (tmp_path / "runs").exists()
 
 
-def _record(set_gap, preferred=2.0, tolerance=0.5, interventions=0, flagged=0):
+def _record(set_gap, preferred=2.0, tolerance=0.5, interventions=0, flagged=0, to_flag=None):
     return {
         "set_gap": set_gap,
         "gap": set_gap,
         "success": interventions == 0,
         "interventions": interventions,
+        "interventions_to_flag": interventions if to_flag is None else to_flag,
         "collision": False,
         "preferred_gap": preferred,
         "tolerance": tolerance,
@@ -105,6 +107,9 @@ def test_a_change_counts_the_new_drivers_interventions_until_it_is_flagged():
     row = change_metrics(before + after, 3, 1.2, 7.0)
     assert row["flag_interventions"] == 3 and row["settle_interventions"] == 3
     assert row["false_alarms_before"] == 0
+    # flagged at the interval's first intervention: the second, after the flag, does not count
+    after[1] = _record(2.2, preferred=5.0, interventions=2, flagged=1, to_flag=1)
+    assert change_metrics(before + after, 3, 1.2, 7.0)["flag_interventions"] == 2
     never = change_metrics(before + [_record(2.0, preferred=5.0, interventions=1)] * 2, 3, 1.2, 7.0)
     assert never["flag_interventions"] == math.inf and never["settle_interventions"] == math.inf
 
