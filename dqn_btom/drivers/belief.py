@@ -68,6 +68,14 @@ class BeliefConfig:
             )
 
 
+def page_step(statistic: float, log_ratio: float, threshold: float, allowance: float) -> tuple[float, bool]:
+    """One observation of Page's CUSUM: the statistic plus the log ratio less the allowance, back to
+    zero when that falls to zero or below or (a flag) rises above the threshold."""
+    statistic += log_ratio - allowance
+    flagged = statistic > threshold
+    return (0.0 if statistic <= 0 or flagged else statistic), flagged
+
+
 def _logsumexp(values: np.ndarray, axis: int | None = None) -> np.ndarray:
     peak = np.max(values, axis=axis, keepdims=True)
     peak = np.where(np.isfinite(peak), peak, 0.0)
@@ -143,15 +151,16 @@ class BeliefFilter:
         fresh = self._fresh + log_likelihood
         # Page's CUSUM of log p(o | restarted) - log p(o | running): both beliefs are normalised
         self.last_log_ratio = (_logsumexp(fresh) - _logsumexp(posterior)).item()
-        self._cusum += self.last_log_ratio - self.config.change_allowance
         self.log_belief, self._fresh = _normalised(posterior), _normalised(fresh)
-        if self._cusum <= 0:
-            self._restart()  # the running belief explains the data at least as well
-        elif self._cusum > self.config.change_threshold:
+        c = self.config
+        self._cusum, flagged = page_step(
+            self._cusum, self.last_log_ratio, c.change_threshold, c.change_allowance
+        )
+        if flagged:
             self.log_belief, self.changes = self._fresh, self.changes + 1
-            self._restart()
-            return True
-        return False
+        if self._cusum == 0.0:
+            self._restart()  # a flag, or the running belief explains the data at least as well
+        return flagged
 
     def detector_state(self) -> dict[str, Any]:
         """The change detector's state (and the count of changes), for an exact resume."""

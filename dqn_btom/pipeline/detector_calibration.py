@@ -29,6 +29,7 @@ from typing import Any
 
 from joblib import Parallel, delayed
 
+from dqn_btom.drivers.belief import page_step
 from dqn_btom.drivers.model import NONE
 from dqn_btom.envs.acca import ACCAEnv
 from dqn_btom.pipeline import config as builder
@@ -48,16 +49,11 @@ SIDE_BY_SIDE = 24  # drives at a time (the grid's held-out set is as many)
 def _cusum(
     intervals: Sequence[Sequence[float]], threshold: float, allowance: float
 ) -> Iterator[tuple[int, bool]]:
-    """(interval, flagged) for every observation: Page's statistic of the log predictive ratios less
-    ``allowance`` each, restarted at zero when it falls to zero or below and after a flag above
-    ``threshold`` (``BeliefFilter.update``'s rule)."""
+    """(interval, flagged) for every observation, by the filter's own rule (``page_step``)."""
     statistic = 0.0
     for interval, ratios in enumerate(intervals):
         for ratio in ratios:
-            statistic += ratio - allowance
-            flagged = statistic > threshold
-            if statistic <= 0 or flagged:
-                statistic = 0.0
+            statistic, flagged = page_step(statistic, ratio, threshold, allowance)
             yield interval, flagged
 
 
@@ -73,7 +69,7 @@ def replay_flags(ratios: Sequence[Sequence[float]], threshold: float, allowance:
 def flag_delay(
     events: Sequence[Sequence[Event]], after: int, threshold: float, allowance: float = 0.0
 ) -> float:
-    """The new driver's interventions until the change before interval ``after`` is flagged (inf:
+    """The new driver's interventions until the change at interval ``after`` is flagged (inf:
     never), up to the observation that flagged it (``population_eval.change_metrics``'s count); the
     statistic runs from the drive's start, as the filter's does."""
     interventions = (intervened for observations in events for _, intervened in observations)
