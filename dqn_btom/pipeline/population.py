@@ -54,6 +54,8 @@ class PopulationGrid:
     fixed_steps: tuple[float, ...] = (1.1, 1.25, 1.35, 1.45, 1.5, 1.75, 1.8, 2.1, 2.25, 2.8)
     beliefs: dict[str, dict[str, float]] = field(default_factory=dict)  # name -> BeliefConfig keys
     overrides: tuple[str, ...] = ()  # every run and evaluation
+    # one weather's runs and evaluations only, after ``overrides`` (a later override of a key wins)
+    weather_overrides: dict[str, tuple[str, ...]] = field(default_factory=dict)
     # the ACC in the car: "classical", or a grid file whose ACC stage trained it (the ACC of the run's
     # weather and seed drives; that stage runs first, and reuses what that grid already trained)
     acc: str = "experiments/paper.yaml"
@@ -68,6 +70,12 @@ class PopulationGrid:
                 raise ValueError(f"population grid: {key} must be >= 1, got {getattr(self, key)}")
         if self.change_after >= self.change_episodes * 15:
             raise ValueError("population grid: change_after must come before the change drive ends")
+        unknown = [w for w in self.weather_overrides if w not in self.weathers]
+        if unknown:
+            raise ValueError(
+                f"population grid: weather_overrides names {', '.join(unknown)}, not among the weathers "
+                f"{', '.join(self.weathers)}"
+            )
         for name, keys in self.beliefs.items():
             presets.build(BeliefConfig, keys, f"population grid: beliefs.{name}")
         acc_grid = self.acc_grid
@@ -119,6 +127,7 @@ class PopulationGrid:
             "agent.use_belief=true",
             f"agent.acc_checkpoint={checkpoint}",
             *self.overrides,
+            *self.weather_overrides.get(weather, ()),
         ]
 
 

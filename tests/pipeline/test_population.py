@@ -14,12 +14,28 @@ from dqn_btom.pipeline.population_eval import change_metrics, drive_metrics, set
 
 def test_the_shipped_grid_loads_and_every_run_composes():
     grid = PopulationGrid.load("experiments/population.yaml")
+    drifts = {}
     for weather in grid.weathers:
         _, plan = builder.compose_plan(grid.run_overrides(weather, grid.seeds[0]))
         assert plan.env_config.belief.change_threshold == 11.0
         assert plan.env_config.belief.change_allowance == 0.05
         assert plan.env_config.set_to == "belief"  # the set action, beyond the paper's three
         assert len(plan.env_config.driver.held_out_drivers()) == 24
+        drifts[weather] = plan.env_config.belief.drift
+    assert drifts == {"clear_noon": 0.0175, "wet_sunset": 0.025}  # the wet's own, after the shared one
+
+
+def test_a_weather_override_changes_that_weathers_runs_only_and_wins_over_the_shared_ones(tmp_path):
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(
+        "overrides: [agent.env.belief.drift=0.0175, agent.dqn.gamma=0.5]\n"
+        "weather_overrides: {wet_sunset: [agent.env.belief.drift=0.03]}\n"
+    )
+    grid = PopulationGrid.load(grid)
+    plans = {w: builder.compose_plan(grid.run_overrides(w, 0))[1] for w in grid.weathers}
+    assert plans["wet_sunset"].env_config.belief.drift == 0.03
+    assert plans["clear_noon"].env_config.belief.drift == 0.0175
+    assert {p.dqn.gamma for p in plans.values()} == {0.5}  # the shared override stays
 
 
 def test_a_nested_population_override_changes_only_what_it_names():
@@ -38,6 +54,9 @@ def test_a_nested_population_override_changes_only_what_it_names():
         ("episodes: 0", "episodes must be >= 1"),
         ("change_after: 200", "change_after must come before"),
         ("beliefs: {x: {hazard: 1.5}}", "hazard must lie in"),
+        ("weather_overrides: {foggy: [seed=1]}", "foggy, not among the weathers"),
+        ("weather_overrides: {wet_sunset: agent.dqn.gamma=0.5}", "expected a list"),
+        ("weather_overrides: {wet_sunset: [agent.env.belief.drift=-1.0]}", "drift"),
         ("beliefs: {x: {hazrd: 0.1}}", "unknown key"),
         ("fixed_steps: [1.5, .nan]", "finite"),
         ("episodes: many", "expected an integer"),
