@@ -20,11 +20,12 @@ import argparse
 import json
 import shlex
 import subprocess
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import yaml
 from joblib import Parallel, delayed
@@ -167,6 +168,37 @@ def acc_command(grid: PopulationGrid, runs_root: Path) -> list[str] | None:
 
 
 # ------------------------------------------------------------------------------ the pipeline
+def evaluate_cells(
+    grid: PopulationGrid, runs_root: Path, cells: list[tuple[str, int]], out: TextIO = sys.stdout
+) -> list[dict[str, Any]]:
+    """Every cell's evaluation, ``grid.jobs`` at a time, in the order of ``cells``; a line as each ends
+    (its assistant's success beside belief-greedy's) and the cells done, elapsed and left."""
+    started = time.perf_counter()
+    done: dict[tuple[str, int], dict[str, Any]] = {}
+    ends = Parallel(n_jobs=grid.jobs, return_as="generator_unordered")(
+        delayed(evaluate_cell)(grid, runs_root, w, s, grid.threads) for w, s in cells
+    )
+    for cell in ends:
+        done[cell["weather"], cell["seed"]] = cell
+        elapsed = time.perf_counter() - started
+        left = elapsed * (len(cells) - len(done)) / len(done)
+        rates = {
+            name: sum(r["success_rate"] for r in rows) / len(rows)
+            for name, rows in cell["steady"].items()
+            if name in ("dqn_belief", "belief_greedy")
+        }
+        success = ", ".join(f"{name} {rate:.1%}" for name, rate in rates.items())
+        status = (
+            f"{len(done)}/{len(cells)} cells, {elapsed / 60:.1f} min elapsed, about {left / 60:.1f} min left"
+        )
+        print(
+            f"{cell['weather']} seed {cell['seed']} evaluated: success {success} [{status}]",
+            file=out,
+            flush=True,
+        )
+    return [done[cell] for cell in cells]
+
+
 def reproduce_population(grid: PopulationGrid, runs_root: Path, results: Path, force: bool) -> dict[str, Any]:
     from dqn_btom.pipeline import population_report
 
@@ -187,9 +219,7 @@ def reproduce_population(grid: PopulationGrid, runs_root: Path, results: Path, f
     reproduce.run_sweeps_side_by_side(sweeps, progress)
     cells = [(w, s) for w in grid.weathers for s in grid.seeds]
     print(f"\nevaluating {len(cells)} assistants on the held-out drivers, with the baselines", flush=True)
-    results_cells = Parallel(n_jobs=grid.jobs)(
-        delayed(evaluate_cell)(grid, runs_root, w, s, grid.threads) for w, s in cells
-    )
+    results_cells = evaluate_cells(grid, runs_root, cells)
     wall = time.perf_counter() - started
     meta = {
         "grid": asdict(grid),
