@@ -39,6 +39,18 @@ from dqn_btom.pipeline.grid import Grid, acc_dir
 from dqn_btom.pipeline.population_cell import RUN, evaluate_cell
 from dqn_btom.pipeline.progress import GridProgress, stage_of
 
+# the keys every run's overrides set from the grid's own (``run_overrides``): no override may set them
+GRID_SET = {
+    "agent": "which the grid sets (agent=acca)",
+    "driver": "which the grid sets (driver=population)",
+    "experiment": "which the grid's experiment key sets",
+    "experiment.episodes": "which the grid's episodes key sets",
+    "weather": "which the grid's weathers key sets",
+    "seed": "which the grid's seeds key sets",
+    "agent.use_belief": "which the grid sets (true)",
+    "agent.acc_checkpoint": "which the grid's acc key sets",
+}
+
 
 @dataclass(frozen=True)
 class PopulationGrid:
@@ -71,6 +83,10 @@ class PopulationGrid:
                 raise ValueError(f"population grid: {key} must be >= 1, got {getattr(self, key)}")
         if self.change_after >= self.change_episodes * 15:
             raise ValueError("population grid: change_after must come before the change drive ends")
+        for override in (*self.overrides, *(o for extra in self.weather_overrides.values() for o in extra)):
+            key = override.split("=", 1)[0].lstrip("+~")
+            if key in GRID_SET:
+                raise ValueError(f"population grid: the override {override!r} sets {key}, {GRID_SET[key]}")
         unknown = [w for w in self.weather_overrides if w not in self.weathers]
         if unknown:
             raise ValueError(
