@@ -37,10 +37,10 @@ overrides: [agent.env.belief.change_threshold=11.0, agent.env.belief.change_allo
             agent.env.set_to=belief,
             agent.env.acc.world.camera.height=36, agent.env.acc.world.camera.width=64,
             agent.env.acc.world.camera.fov_deg=40]
-# the wet's own belief drift, 0.025 s per interval (after the shared 0.0175 above, so it wins): on these
-# ACCs the wet's interval covered training drivers 78.4% of the time at 0.0175 and 90.5% at 0.025
-# (belief-greedy, 24 training drivers, 3 seeds; the rule that chose 0.0175: about 90% on training drivers;
-# docs/population.md, "A drift per weather")
+# the wet's own belief drift, 0.025 s per interval (after the shared 0.0175 above, so it wins): the drift
+# whose 90% interval covers 24 training drivers nearest 90% of the time, per weather (belief-greedy, 3
+# seeds, the learned ACCs: wet 78.4% at 0.0175, 90.5% at 0.025; clear 89.9% at 0.0175; python -m
+# dqn_btom.pipeline.drift_calibration; docs/population.md, "A drift per weather")
 weather_overrides:
   wet_sunset: [agent.env.belief.drift=0.025]
 # the ACC in the car: the paper grid's learned ACC of the run's weather and seed (its ACC stage runs

@@ -20,7 +20,6 @@ drivers and ACCs not seen here.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import replace
@@ -36,7 +35,7 @@ from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import machine
 from dqn_btom.pipeline.cli import one_line
 from dqn_btom.pipeline.evaluate import SEEDS
-from dqn_btom.pipeline.population import PopulationGrid
+from dqn_btom.pipeline.population import PopulationGrid, load_for_calibration
 from dqn_btom.pipeline.population_cell import baselines, belief_variant, change_pairs, env_configs
 from dqn_btom.pipeline.population_eval import Change, Drive, drive_many, envs_for
 
@@ -258,12 +257,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         "chosen": choose(summary, args.budget),
         "summary": summary,
         "cells": cells,
-        "wall_time_s": time.perf_counter() - started,
-        "machine": machine.describe(),
-        "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+    out = machine.write_record(args.out, out, started)
     for weather, rows in summary.items():
         print(f"{weather}: threshold, false alarms / 10 h, changes flagged within 2")
         for row in rows:
@@ -279,24 +274,13 @@ def main(argv: Sequence[str] | None = None) -> None:
 def _checked(parser: argparse.ArgumentParser, args: argparse.Namespace) -> PopulationGrid:
     """The grid, once every argument is checked and the acc grid's ACCs are there (else one line)."""
     try:
-        grid = PopulationGrid.load(args.grid)
         if not 0 <= args.budget < float("inf"):
             raise ValueError(f"--budget must be a finite number >= 0, got {args.budget}")
         if args.allowance is not None and not 0 <= args.allowance < float("inf"):
             raise ValueError(f"--allowance must be a finite number >= 0, got {args.allowance}")
-        for weather in grid.weathers:
-            _, plan = builder.compose_plan(grid.run_overrides(weather, grid.seeds[0]))
-        pool = len(plan.env_config.driver.training_drivers())
-        if not 1 <= args.drivers <= pool:
-            raise ValueError(f"--drivers must lie in [1, {pool}] (the training drivers), got {args.drivers}")
+        return load_for_calibration(args.grid, Path(args.runs), args.drivers)
     except (ValueError, TypeError) as error:
         parser.exit(2, f"{parser.prog}: error: {one_line(error)}\n")
-    for weather in grid.weathers:
-        for seed in grid.seeds:
-            checkpoint = grid.acc_checkpoint(Path(args.runs), weather, seed)
-            if checkpoint != "null" and not Path(checkpoint).is_file():
-                parser.exit(2, f"{parser.prog}: error: no ACC at {checkpoint}: run make reproduce first\n")
-    return grid
 
 
 if __name__ == "__main__":

@@ -3,9 +3,12 @@ gives the same numbers on one machine, numbers within the seed spread across CPU
 
 from __future__ import annotations
 
+import json
 import os
 import platform
+import time
 from pathlib import Path
+from typing import Any
 
 from dqn_btom.dqn.precision import cpu_flags, native_bfloat16
 
@@ -43,3 +46,17 @@ def describe() -> str:
         f"{cpu_model()}, {platform.machine()}, {vector_units()}, {cores()} cores, "
         f"Python {platform.python_version()}"
     )
+
+
+def write_record(path: str | Path, record: dict[str, Any], started: float) -> dict[str, Any]:
+    """``record`` with the wall time since ``started`` (``time.perf_counter``), the machine and the
+    time it finished, written as JSON to ``path`` (its folder made if missing); returned."""
+    record = {
+        **record,
+        "wall_time_s": time.perf_counter() - started,
+        "machine": describe(),
+        "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(record, indent=1) + "\n")
+    return record

@@ -148,6 +148,29 @@ class PopulationGrid:
         ]
 
 
+def load_checked(path: str | Path) -> tuple[PopulationGrid, int]:
+    """The grid, with every weather's run overrides composed (checked before anything runs), and how
+    many training drivers its population holds."""
+    grid = PopulationGrid.load(path)
+    for weather in grid.weathers:
+        _, plan = builder.compose_plan(grid.run_overrides(weather, grid.seeds[0]))
+    return grid, len(plan.env_config.driver.training_drivers())
+
+
+def load_for_calibration(path: str | Path, runs_root: Path, drivers: int) -> PopulationGrid:
+    """``load_checked``'s grid for a calibration on its first ``drivers`` training drivers, driven on
+    the learned ACCs under ``runs_root`` (a ValueError, in one line, where either is missing)."""
+    grid, pool = load_checked(path)
+    if not 1 <= drivers <= pool:
+        raise ValueError(f"--drivers must lie in [1, {pool}] (the training drivers), got {drivers}")
+    for weather in grid.weathers:
+        for seed in grid.seeds:
+            checkpoint = grid.acc_checkpoint(runs_root, weather, seed)
+            if checkpoint != "null" and not Path(checkpoint).is_file():
+                raise ValueError(f"no ACC at {checkpoint}: run make reproduce first")
+    return grid
+
+
 def train_commands(grid: PopulationGrid, runs_root: Path, force: bool) -> list[list[str]]:
     """The training sweeps, as ``dqn-btom-train`` arguments: one per weather (a learned ACC's checkpoint
     is the weather's own, which a sweep over weathers cannot name), run side by side with a share of the
@@ -265,9 +288,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--report-only", action="store_true", help="rewrite the results from the last cells")
     args = parser.parse_args(argv)
     try:
-        grid = PopulationGrid.load(args.grid)
-        for weather in grid.weathers:  # every override checked before anything runs
-            builder.compose_plan(grid.run_overrides(weather, grid.seeds[0]))
+        grid, _ = load_checked(args.grid)
     except (ValueError, TypeError) as error:
         parser.exit(2, f"dqn-btom-population: error: {one_line(error)}\n")
     if args.report_only:

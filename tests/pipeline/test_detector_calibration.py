@@ -14,6 +14,7 @@ from dqn_btom.pipeline import detector_calibration as calibration
 from dqn_btom.pipeline import population_cell
 from dqn_btom.pipeline.evaluate import SEEDS
 from dqn_btom.pipeline.population import PopulationGrid
+from tests.pipeline.one_line import refused
 
 
 def _likelihoods(switch_at=40, checks=80, seed=0):
@@ -114,18 +115,13 @@ def test_the_chosen_threshold_is_the_lowest_within_budget_in_every_weather():
 )
 def test_bad_input_fails_in_one_line_and_writes_nothing(tmp_path, capsys, args, message):
     out = tmp_path / "calibration" / "out.json"
-    with pytest.raises(SystemExit) as exit_:
-        calibration.main([*args, "--runs", str(tmp_path / "runs"), "--out", str(out)])
-    error = capsys.readouterr().err.strip()
-    assert exit_.value.code == 2 and len(error.splitlines()) == 1 and message in error
-    assert not (tmp_path / "calibration").exists()
+    error = refused(calibration.main, [*args, "--runs", str(tmp_path / "runs"), "--out", str(out)], capsys)
+    assert message in error and not (tmp_path / "calibration").exists()
 
 
 def test_without_the_acc_grids_acc_it_says_to_run_make_reproduce_first(tmp_path, capsys):
-    with pytest.raises(SystemExit) as exit_:
-        calibration.main(["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out.json")])
-    error = capsys.readouterr().err.strip()
-    assert exit_.value.code == 2 and error.endswith("run make reproduce first")
+    args = ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out.json")]
+    assert refused(calibration.main, args, capsys).endswith("run make reproduce first")
     assert not (tmp_path / "out.json").exists()
 
 

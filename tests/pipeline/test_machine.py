@@ -15,3 +15,16 @@ def test_the_machine_line_tells_cpu_generations_apart_by_their_vector_units():
     assert vector_units("flags : avx2 avx512f avx512_bf16 amx_bf16 amx_tile") == "AVX-512, BF16 + AMX"
     assert vector_units("flags : sse2") == "no AVX2" and vector_units("") == "no AVX2"
     assert vector_units() in describe()
+
+
+def test_a_record_is_written_with_its_wall_time_machine_and_finish_into_a_new_folder(tmp_path):
+    import json
+    import time
+
+    from dqn_btom.pipeline.machine import write_record
+
+    started = time.perf_counter() - 2.0
+    path = tmp_path / "new" / "record.json"
+    record = write_record(path, {"chosen": 11.0}, started)
+    assert json.loads(path.read_text()) == record and record["chosen"] == 11.0
+    assert record["wall_time_s"] >= 2.0 and record["machine"] == describe() and record["finished_at"]

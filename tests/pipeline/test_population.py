@@ -4,6 +4,7 @@ measures of a drive (settling, a change flagged) count what they say, and the pa
 import io
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -315,3 +316,14 @@ def test_the_evaluation_prints_a_line_as_each_cell_ends_and_keeps_the_cells_orde
     lines = out.getvalue().splitlines()
     assert len(lines) == 3 and lines[-1].startswith("clear_noon seed 0 evaluated: success dqn_belief 60.0%")
     assert [line.split("[")[1].split(" cells")[0] for line in lines] == ["1/3", "2/3", "3/3"]
+
+
+def test_the_shipped_detector_threshold_and_drifts_are_what_the_calibrations_on_training_drivers_chose():
+    grid = PopulationGrid.load("experiments/population.yaml")
+    detector = json.loads(Path("results/population/detector_calibration.json").read_text())
+    drift = json.loads(Path("results/population/drift_calibration.json").read_text())
+    for weather in grid.weathers:
+        belief = builder.compose_plan(grid.run_overrides(weather, grid.seeds[0]))[1].env_config.belief
+        assert belief.change_threshold == detector["chosen"]
+        assert belief.change_allowance == detector["allowance"]
+        assert belief.drift == drift["chosen"][weather]
