@@ -327,3 +327,9 @@ def test_the_shipped_detector_threshold_and_drifts_are_what_the_calibrations_on_
         assert belief.change_threshold == detector["chosen"]
         assert belief.change_allowance == detector["allowance"]
         assert belief.drift == drift["chosen"][weather]
+
+
+def test_the_keys_no_override_may_set_are_exactly_those_the_grid_sets_itself():
+    grid = PopulationGrid(acc="classical")
+    own = {o.split("=", 1)[0] for o in grid.run_overrides("clear_noon", 0)}
+    assert own == set(population.GRID_SET)  # a key run_overrides gains must be refused in overrides too
