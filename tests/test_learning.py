@@ -116,6 +116,8 @@ def test_the_trained_acca_serves_a_driver_no_constant_suggestion_serves(tmp_path
     assert mean("trained") >= 0.7 * mean("belief_greedy")  # measured: 82% of it
 
 
+# about 9 minutes alone on the 2-core machine (15 beside the rest of the suite): it starts first (conftest.py)
+@pytest.mark.slow(minutes=15)
 def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_better_than_a_fixed_5s_gap(
     tmp_path,
 ):

@@ -24,7 +24,7 @@ CARTPOLE = DQNConfig(
 )
 
 
-@pytest.mark.slow
+@pytest.mark.slow(minutes=2)
 def test_dqn_solves_cartpole_within_100k_steps(tmp_path):
     config = TrainConfig(
         total_timesteps=100_000,
