@@ -22,22 +22,19 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from joblib import Parallel, delayed
 
-from dqn_btom.drivers.belief import page_step
+from dqn_btom.drivers.belief import BeliefConfig, page_step
 from dqn_btom.drivers.model import NONE
-from dqn_btom.envs.acca import ACCAEnv
-from dqn_btom.pipeline import config as builder
+from dqn_btom.envs.acca import ACCAConfig, ACCAEnv
 from dqn_btom.pipeline import machine
 from dqn_btom.pipeline.cli import one_line
-from dqn_btom.pipeline.evaluate import SEEDS
 from dqn_btom.pipeline.population import PopulationGrid, load_for_calibration
-from dqn_btom.pipeline.population_cell import baselines, belief_variant, change_pairs, env_configs
-from dqn_btom.pipeline.population_eval import Change, Drive, drive_many, envs_for
+from dqn_btom.pipeline.population_cell import belief_variant, change_pairs, training_drives
+from dqn_btom.pipeline.population_eval import Change, Drive
 
 Event = tuple[float, bool]  # an observation's log predictive ratio, and whether the driver intervened at it
 RECORD_ONLY = 1.0e9  # nats: a threshold no drive reaches, so the detector records and never flags
@@ -135,34 +132,23 @@ def calibrate_cell(
 ) -> dict[str, Any]:
     """The first ``drivers`` training drivers of one weather and seed's car, steady and then each with a
     change of driver, recorded with the detector's ``allowance`` (None: the grid's)."""
-    from dqn_btom.dqn.threads import use_threads
 
-    use_threads(threads)
-    _, plan = builder.compose_plan(grid.run_overrides(weather, seed, runs_root))
-    config = plan.env_config
-    base = env_configs(config)["belief_greedy"]
-    if allowance is None:
-        allowance = config.belief.change_allowance
-    keys = {"change_threshold": RECORD_ONLY, "change_allowance": allowance}
-    recording = replace(base, belief=belief_variant(config.belief, keys))
-    training = config.driver.training_drivers()[:drivers]
-    envs = envs_for(recording, min(SIDE_BY_SIDE, len(training)))
-    recorders = [RatioRecorder(env) for env in envs]
-    act = baselines(config)["belief_greedy"]
-    start = seed + SEEDS.calibration
+    def recording(config: ACCAConfig, _: BeliefConfig) -> BeliefConfig:
+        kept = config.belief.change_allowance if allowance is None else allowance
+        return belief_variant(config.belief, {"change_threshold": RECORD_ONLY, "change_allowance": kept})
+
+    car = training_drives(grid, runs_root, weather, seed, drivers, threads, recording)
+    config, training, start = car.config, car.drivers, car.start
+    allowance = car.envs[0].config.belief.change_allowance  # the one recorded (the grid's if None)
+    recorders = [RatioRecorder(env) for env in car.envs]
     steady = [Drive(d, grid.eval_episodes, start + i) for i, d in enumerate(training)]
     changes = [
         Drive(training[a], grid.change_episodes, start + 1000 + a, Change(training[b], grid.change_after))
-        for a, b in change_pairs(envs[0], training)
+        for a, b in change_pairs(car.envs[0], training)
     ]
 
     def recorded(drives: list[Drive]) -> list[list[list[Event]]]:
-        out = []
-        for begin in range(0, len(drives), len(envs)):
-            chunk = drives[begin : begin + len(envs)]
-            drive_many(envs[: len(chunk)], act, chunk)
-            out += [recorder.take() for recorder in recorders[: len(chunk)]]
-        return out
+        return [recorder.take() for count, _ in car.run(drives) for recorder in recorders[:count]]
 
     steady_drives, change_drives = recorded(steady), recorded(changes)
     hours = sum(len(events) for events in steady_drives) * config.interval / 3600.0

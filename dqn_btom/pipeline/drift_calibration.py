@@ -26,16 +26,13 @@ from typing import Any
 import numpy as np
 from joblib import Parallel, delayed
 
-from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import machine
 from dqn_btom.pipeline.cli import one_line
-from dqn_btom.pipeline.evaluate import SEEDS
 from dqn_btom.pipeline.population import PopulationGrid, load_for_calibration
-from dqn_btom.pipeline.population_cell import baselines, env_configs
-from dqn_btom.pipeline.population_eval import Drive, drive_many, drive_metrics, envs_for
+from dqn_btom.pipeline.population_cell import training_drives
+from dqn_btom.pipeline.population_eval import Drive, drive_metrics
 
 DRIFTS = (0.0175, 0.02, 0.0225, 0.025, 0.035)  # s per interval; the paper grid's is 0.02
-SIDE_BY_SIDE = 24  # drives at a time (the grid's held-out set is as many)
 
 
 def cover_cell(
@@ -43,23 +40,16 @@ def cover_cell(
 ) -> dict[str, Any]:
     """The first ``drivers`` training drivers of one weather and seed's car, driven by belief-greedy
     with the belief's drift at ``drift``: the interval's coverage, the success, the false alarms."""
-    from dqn_btom.dqn.threads import use_threads
-
-    use_threads(threads)
-    _, plan = builder.compose_plan(grid.run_overrides(weather, seed, runs_root))
-    config = plan.env_config
-    base = env_configs(config)["belief_greedy"]
-    driving = replace(base, belief=replace(base.belief, drift=drift))
-    training = config.driver.training_drivers()[:drivers]
-    envs = envs_for(driving, min(SIDE_BY_SIDE, len(training)))
-    act = baselines(config)["belief_greedy"]
-    start = seed + SEEDS.calibration
-    drives = [Drive(d, grid.eval_episodes, start + i) for i, d in enumerate(training)]
-    metrics = []
-    for begin in range(0, len(drives), len(envs)):
-        chunk = drives[begin : begin + len(envs)]
-        for records in drive_many(envs[: len(chunk)], act, chunk):
-            metrics.append(drive_metrics(records, config.interval, config.gap_floor, config.gap_max))
+    car = training_drives(
+        grid, runs_root, weather, seed, drivers, threads, lambda _, belief: replace(belief, drift=drift)
+    )
+    config, training = car.config, car.drivers
+    drives = [Drive(d, grid.eval_episodes, car.start + i) for i, d in enumerate(training)]
+    metrics = [
+        drive_metrics(records, config.interval, config.gap_floor, config.gap_max)
+        for _, chunk in car.run(drives)
+        for records in chunk
+    ]
     return {
         "weather": weather,
         "seed": seed,

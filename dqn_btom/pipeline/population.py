@@ -20,15 +20,13 @@ import argparse
 import json
 import shlex
 import subprocess
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import yaml
-from joblib import Parallel, delayed
 
 from dqn_btom import presets
 from dqn_btom.drivers.belief import BeliefConfig
@@ -36,7 +34,7 @@ from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import machine, reproduce
 from dqn_btom.pipeline.cli import one_line
 from dqn_btom.pipeline.grid import Grid, acc_dir
-from dqn_btom.pipeline.population_cell import RUN, evaluate_cell
+from dqn_btom.pipeline.population_cell import RUN, evaluate_cells
 from dqn_btom.pipeline.progress import GridProgress, stage_of
 
 # the keys every run's overrides set from the grid's own (``run_overrides``): no override may set them
@@ -207,37 +205,6 @@ def acc_command(grid: PopulationGrid, runs_root: Path) -> list[str] | None:
 
 
 # ------------------------------------------------------------------------------ the pipeline
-def evaluate_cells(
-    grid: PopulationGrid, runs_root: Path, cells: list[tuple[str, int]], out: TextIO = sys.stdout
-) -> list[dict[str, Any]]:
-    """Every cell's evaluation, ``grid.jobs`` at a time, in the order of ``cells``; a line as each ends
-    (its assistant's success beside belief-greedy's) and the cells done, elapsed and left."""
-    started = time.perf_counter()
-    done: dict[tuple[str, int], dict[str, Any]] = {}
-    ends = Parallel(n_jobs=grid.jobs, return_as="generator_unordered")(
-        delayed(evaluate_cell)(grid, runs_root, w, s, grid.threads) for w, s in cells
-    )
-    for cell in ends:
-        done[cell["weather"], cell["seed"]] = cell
-        elapsed = time.perf_counter() - started
-        left = elapsed * (len(cells) - len(done)) / len(done)
-        rates = {
-            name: sum(r["success_rate"] for r in rows) / len(rows)
-            for name, rows in cell["steady"].items()
-            if name in ("dqn_belief", "belief_greedy")
-        }
-        success = ", ".join(f"{name} {rate:.1%}" for name, rate in rates.items())
-        status = (
-            f"{len(done)}/{len(cells)} cells, {elapsed / 60:.1f} min elapsed, about {left / 60:.1f} min left"
-        )
-        print(
-            f"{cell['weather']} seed {cell['seed']} evaluated: success {success} [{status}]",
-            file=out,
-            flush=True,
-        )
-    return [done[cell] for cell in cells]
-
-
 def reproduce_population(grid: PopulationGrid, runs_root: Path, results: Path, force: bool) -> dict[str, Any]:
     from dqn_btom.pipeline import population_report
 

@@ -5,10 +5,14 @@ drives them)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import asdict, replace
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, TextIO
+
+from joblib import Parallel, delayed
 
 from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, OracleAssistant
 from dqn_btom.drivers.belief import BeliefConfig
@@ -20,6 +24,7 @@ from dqn_btom.pipeline.evaluate import SEEDS
 from dqn_btom.pipeline.population_eval import (
     Change,
     Drive,
+    Policy,
     change_metrics,
     drive,
     drive_many,
@@ -29,6 +34,7 @@ from dqn_btom.pipeline.population_eval import (
 
 RUN = "{weather}-seed{seed}"  # a run's folder under the grid's acca/
 TRACE = ("conservative", "aggressive")  # the drive the trace figure shows: who drives, who takes over
+SIDE_BY_SIDE = 24  # a calibration's drives at a time (the grid's held-out set is as many)
 
 
 class CellGrid(Protocol):
@@ -42,6 +48,8 @@ class CellGrid(Protocol):
     change_episodes: int
     fixed_steps: tuple[float, ...]
     beliefs: dict[str, dict[str, float]]
+    jobs: int
+    threads: int
 
     def run_overrides(self, weather: str, seed: int | str, runs_root: Path | None = None) -> list[str]: ...
 
@@ -102,6 +110,37 @@ def evaluate_cell(grid: CellGrid, runs_root: Path, weather: str, seed: int, thre
     return runs.finite(out)
 
 
+def evaluate_cells(
+    grid: CellGrid, runs_root: Path, cells: list[tuple[str, int]], out: TextIO = sys.stdout
+) -> list[dict[str, Any]]:
+    """Every cell's evaluation, ``grid.jobs`` at a time, in the order of ``cells``; a line as each ends
+    (its assistant's success beside belief-greedy's) and the cells done, elapsed and left."""
+    started = time.perf_counter()
+    done: dict[tuple[str, int], dict[str, Any]] = {}
+    ends = Parallel(n_jobs=grid.jobs, return_as="generator_unordered")(
+        delayed(evaluate_cell)(grid, runs_root, w, s, grid.threads) for w, s in cells
+    )
+    for cell in ends:
+        done[cell["weather"], cell["seed"]] = cell
+        elapsed = time.perf_counter() - started
+        left = elapsed * (len(cells) - len(done)) / len(done)
+        rates = {
+            name: sum(r["success_rate"] for r in rows) / len(rows)
+            for name, rows in cell["steady"].items()
+            if name in ("dqn_belief", "belief_greedy")
+        }
+        success = ", ".join(f"{name} {rate:.1%}" for name, rate in rates.items())
+        status = (
+            f"{len(done)}/{len(cells)} cells, {elapsed / 60:.1f} min elapsed, about {left / 60:.1f} min left"
+        )
+        print(
+            f"{cell['weather']} seed {cell['seed']} evaluated: success {success} [{status}]",
+            file=out,
+            flush=True,
+        )
+    return [done[cell] for cell in cells]
+
+
 def belief_variant(belief: BeliefConfig, keys: dict[str, float]) -> BeliefConfig:
     """The assistant's belief (its grid and drift) with its change model off, then ``keys`` applied: a
     variant names its own change model (``hazard``, ``change_threshold``), if any."""
@@ -124,6 +163,50 @@ def env_configs(config: ACCAConfig) -> dict[str, ACCAConfig]:
     base = baseline_env_config(config)
     oracle = replace(base, set_to="truth") if config.set_to != "none" else base
     return {"oracle": oracle, "belief_greedy": base, "dqn_belief": config}
+
+
+@dataclass(frozen=True)
+class TrainingDrives:
+    """A calibration's car (one weather and seed of the grid) and the training drivers it drives:
+    belief-greedy with the calibration's belief, ``SIDE_BY_SIDE`` drives at a time on a learned ACC."""
+
+    config: ACCAConfig  # the assistant's env config, as the grid composes it
+    envs: list[ACCAEnv]  # belief-greedy's, with the calibration's belief
+    act: Policy
+    drivers: list[Any]  # the first ``drivers`` of the population's training pool
+    start: int  # the first drive's seed
+
+    def run(self, drives: Sequence[Drive]) -> Iterator[tuple[int, list[list[dict[str, Any]]]]]:
+        """``drive_many`` over ``drives``, as many at a time as there are envs: per chunk, how many
+        envs drove and their records."""
+        for begin in range(0, len(drives), len(self.envs)):
+            chunk = drives[begin : begin + len(self.envs)]
+            yield len(chunk), drive_many(self.envs[: len(chunk)], self.act, chunk)
+
+
+def training_drives(
+    grid: CellGrid,
+    runs_root: Path,
+    weather: str,
+    seed: int,
+    drivers: int,
+    threads: int,
+    belief: Callable[[ACCAConfig, BeliefConfig], BeliefConfig],
+) -> TrainingDrives:
+    """The calibrations' set-up: the grid's car of ``weather`` and ``seed`` on ``threads`` threads, its
+    first ``drivers`` training drivers, and belief-greedy's envs with the belief ``belief(assistant's
+    config, belief-greedy's belief)`` returns."""
+    from dqn_btom.dqn.threads import use_threads
+
+    use_threads(threads)
+    _, plan = builder.compose_plan(grid.run_overrides(weather, seed, runs_root))
+    config = plan.env_config
+    base = env_configs(config)["belief_greedy"]
+    driving = replace(base, belief=belief(config, base.belief))
+    training = config.driver.training_drivers()[:drivers]
+    envs = envs_for(driving, min(SIDE_BY_SIDE, len(training)))
+    act = baselines(config)["belief_greedy"]
+    return TrainingDrives(config, envs, act, training, seed + SEEDS.calibration)
 
 
 def _trace(grid: CellGrid, env: ACCAEnv, held: Sequence[Any], act: Any, seed: int) -> dict[str, Any]:

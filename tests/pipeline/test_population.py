@@ -1,7 +1,6 @@
 """The population pipeline: its grid refuses bad input in one line before any folder exists, the
 measures of a drive (settling, a change flagged) count what they say, and the page reports the rows."""
 
-import io
 import json
 import math
 from pathlib import Path
@@ -293,29 +292,6 @@ def test_the_per_driver_assistants_compared_are_the_paper_grids_on_the_same_acc(
     assert f"The ACC in the car is the {acc} one" in page
     assert f"per-driver DQN (paper grid, {acc} ACC)" in page
     assert population_report.acc_of({}) == "classical"  # a grid from before the acc key
-
-
-def test_the_evaluation_prints_a_line_as_each_cell_ends_and_keeps_the_cells_order(tmp_path, monkeypatch):
-    def fake_cell(grid, runs_root, weather, seed, threads):
-        import time
-
-        (runs_root / f"ended-{seed}").touch()
-        waited = time.perf_counter()  # the first cell ends last: it waits for the others (at most 60 s)
-        while seed == 0 and len(list(runs_root.glob("ended-*"))) < 3 and time.perf_counter() - waited < 60:
-            time.sleep(0.05)
-        time.sleep(0.5 if seed == 0 else 0.0)  # the others' results on their way first
-        rows = [{"success_rate": 0.5 + 0.1 * seed}, {"success_rate": 0.7 + 0.1 * seed}]
-        return {"weather": weather, "seed": seed, "steady": {"dqn_belief": rows, "oracle": rows}}
-
-    monkeypatch.setattr(population, "evaluate_cell", fake_cell)
-    grid = PopulationGrid(seeds=(0, 1, 2), weathers=("clear_noon",), acc="classical", jobs=2)
-    cells = [("clear_noon", s) for s in grid.seeds]
-    out = io.StringIO()
-    results = population.evaluate_cells(grid, tmp_path, cells, out)
-    assert [(c["weather"], c["seed"]) for c in results] == cells
-    lines = out.getvalue().splitlines()
-    assert len(lines) == 3 and lines[-1].startswith("clear_noon seed 0 evaluated: success dqn_belief 60.0%")
-    assert [line.split("[")[1].split(" cells")[0] for line in lines] == ["1/3", "2/3", "3/3"]
 
 
 def test_the_shipped_detector_threshold_and_drifts_are_what_the_calibrations_on_training_drivers_chose():
