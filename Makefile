@@ -17,10 +17,10 @@ $(STAMP): pyproject.toml
 
 # On every core (pytest-xdist); tests/conftest.py starts the longest tests first.
 test: $(STAMP)
-	$(PY) -m pytest -n auto --dist worksteal
+	$(PY) -m pytest -n auto --dist load --maxschedchunk 1
 
 test-fast: $(STAMP)
-	$(PY) -m pytest -n auto --dist worksteal -m "not slow"
+	$(PY) -m pytest -n auto --dist load --maxschedchunk 1 -m "not slow"
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check dqn_btom tests tools

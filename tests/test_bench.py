@@ -20,7 +20,9 @@ def test_bench_prints_one_json_line_per_benchmark_with_its_config(capsys):
         assert result["config"]["cpus"] >= 1
 
 
-def test_the_grid_cost_model_adds_up_the_grids_updates_at_the_measured_rates(capsys):
+def test_the_grid_cost_model_adds_up_the_grids_updates_at_the_measured_rates(capsys, monkeypatch):
+    # float32 only (the lines checked here): a bfloat16 CPU would time every network twice
+    monkeypatch.setattr("dqn_btom.dqn.precision.native_bfloat16", lambda: False)
     main(["--only", "grid", "--seconds", "0.3"])
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     float32 = {

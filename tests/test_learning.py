@@ -14,7 +14,7 @@ from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy, set_gap_tracking
 pytestmark = pytest.mark.slow
 
 
-def trained(tmp_path, overrides, threads=2):
+def trained(tmp_path, overrides, threads=1):
     cfg, plan = builder.compose_plan([*overrides, "progress=false", f"threads={threads}"])
     trainer = Trainer(plan.make_env, plan.dqn, plan.train, tmp_path)
     trainer.run()
@@ -34,7 +34,7 @@ REDUCED_ACC = ["backbone.width=16", "agent.env.floor_share=0", "agent.env.near_s
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_the_trained_acc_beats_random_and_every_constant_acceleration(tmp_path, seed):
     overrides = ["agent=acc", "experiment=paper", "experiment.total_timesteps=1500", "camera_size=[36,64]"]
-    agent, plan, cfg = trained(tmp_path, [*overrides, *REDUCED_ACC, f"seed={seed}"], threads=1)
+    agent, plan, cfg = trained(tmp_path, [*overrides, *REDUCED_ACC, f"seed={seed}"])
     episodes, eval_seed = 10, cfg.seed + SEEDS.metrics
     greedy = lambda obs, _: agent.act(obs, eval_mode=True)  # noqa: E731
     learned = evaluate_policy(plan.make_env(), greedy, episodes, eval_seed)
@@ -73,11 +73,12 @@ def test_the_trained_acc_holds_two_set_gaps_apart_far_better_than_keeping_its_sp
     keep = set_gap_tracking(plan.env_config, lambda obs, _: hold_speed, gaps, seed=cfg.seed + SEEDS.metrics)
     print("held", [(r["set_gap"], round(r["held"], 2), round(r["error"], 2)) for r in learned["rows"]])
     low, high = learned["rows"]
-    assert high["held"] - low["held"] > 2.0  # it holds them apart, as asked (3 s); measured: 2.4 s
+    assert high["held"] - low["held"] > 2.0  # it holds them apart, as asked (3 s); measured: 2.8 s
     for mine, baseline in zip(learned["rows"], keep["rows"], strict=True):
         # keeping its speed stays where it started, 1 s off; measured (AMD EPYC, with the policy
         # average): 0.46 s and 0.11 s against 1.0 s (without it, on an Intel Xeon: 0.17 s and 0.37 s;
-        # with agent=acc's brake_light_share: 0.34 s and 0.35 s)
+        # with agent=acc's brake_light_share: 0.34 s and 0.35 s; on one thread, 2026-12-22: 0.04 s and
+        # 0.35 s, held 2.43 s and 5.27 s)
         assert mine["error"] < 0.5 * baseline["error"] and not mine["collision"]
 
 
@@ -89,7 +90,7 @@ MIDDLE_DRIVER = "driver.preferred_gap=3.0"
 def acca_success(tmp_path, seed: int) -> dict[str, float]:
     # the classical ACC drives (agent.acc_checkpoint=null) so that only the assistant learns here
     overrides = ["agent=acca", MIDDLE_DRIVER, "experiment=paper", "camera_size=[36,64]", "backbone.width=16"]
-    agent, plan, cfg = trained(tmp_path, [*overrides, "experiment.total_timesteps=1500", f"seed={seed}"], 1)
+    agent, plan, cfg = trained(tmp_path, [*overrides, "experiment.total_timesteps=1500", f"seed={seed}"])
     episodes, eval_seed = 10, cfg.seed + SEEDS.metrics
     c = plan.make_env().unwrapped.config
     policies = {
@@ -116,8 +117,8 @@ def test_the_trained_acca_serves_a_driver_no_constant_suggestion_serves(tmp_path
     assert mean("trained") >= 0.7 * mean("belief_greedy")  # measured: 82% of it
 
 
-# about 9 minutes alone on the 2-core machine (15 beside the rest of the suite): it starts first (conftest.py)
-@pytest.mark.slow(minutes=15)
+# 3.5 minutes alone on one thread (AMD EPYC, 2026-12-22; 15 on two threads beside the rest of the suite)
+@pytest.mark.slow(minutes=4)
 def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_better_than_a_fixed_5s_gap(
     tmp_path,
 ):

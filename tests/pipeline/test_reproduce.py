@@ -107,7 +107,7 @@ def reproduce(cwd: Path, *args: str) -> subprocess.CompletedProcess:
     return result
 
 
-@pytest.mark.slow(minutes=4)
+@pytest.mark.slow(minutes=3.5)
 def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(tmp_path):
     reproduce(tmp_path, "--runs", "runs", "--results", "results")
     results = tmp_path / "results"
