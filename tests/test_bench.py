@@ -1,5 +1,7 @@
 import json
 
+import pytest
+
 from dqn_btom.bench import main
 
 
@@ -20,6 +22,8 @@ def test_bench_prints_one_json_line_per_benchmark_with_its_config(capsys):
         assert result["config"]["cpus"] >= 1
 
 
+# eight fresh interpreters (two jobs for each of four timings): 1.5-2 minutes on 2 cores
+@pytest.mark.slow(minutes=1.5)
 def test_the_grid_cost_model_adds_up_the_grids_updates_at_the_measured_rates(capsys, monkeypatch):
     # float32 only (the lines checked here): a bfloat16 CPU would time every network twice
     monkeypatch.setattr("dqn_btom.dqn.precision.native_bfloat16", lambda: False)
