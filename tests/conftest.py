@@ -2,7 +2,7 @@
 load --maxschedchunk 1`). That scheduler hands each worker two tests from the front of the list, then
 one at a time as they end. So the long tests (marked `slow(minutes=...)`, longest first, then the other
 slow ones) go to the even places, each paired with a fast test: every worker starts on a long test, and
-no 15-minute test is left to start when the others are nearly done."""
+no long test is left to start when the others are nearly done."""
 
 import pytest
 

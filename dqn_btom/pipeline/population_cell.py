@@ -1,7 +1,8 @@
 """One cell of the population grid (:mod:`dqn_btom.pipeline.population`): every held-out driver in
 one weather driven by one seed's assistant, the oracle, belief-greedy and production ACCs' fixed steps,
 then unannounced changes of driver with each belief variant (:mod:`dqn_btom.pipeline.population_eval`
-drives them)."""
+drives them); the cells evaluated in parallel (:func:`evaluate_cells`); and the calibrations' car, the
+same cell's belief-greedy on training drivers (:func:`training_drives`)."""
 
 from __future__ import annotations
 
