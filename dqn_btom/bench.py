@@ -127,12 +127,13 @@ def bench_acca_env(seconds: float) -> Iterator[Result]:
         }
 
 
-_VARIANTS = (
-    ("xception_lite", "float32"),
-    ("xception_lite", "bfloat16"),
-    ("nature", "float32"),
-    ("nature", "bfloat16"),
-)
+def _variants() -> list[tuple[str, str]]:
+    """Both backbones in float32, and in bfloat16 where the CPU runs it natively: training refuses
+    emulated bfloat16, which is several times slower (dqn/precision.py)."""
+    from dqn_btom.dqn.precision import native_bfloat16
+
+    precisions = ("float32", "bfloat16") if native_bfloat16() else ("float32",)
+    return [(backbone, precision) for backbone in ("xception_lite", "nature") for precision in precisions]
 
 
 def bench_dqn_update(seconds: float) -> Iterator[Result]:
@@ -142,7 +143,7 @@ def bench_dqn_update(seconds: float) -> Iterator[Result]:
 
     use_threads(2)
     space = _acc_space()
-    for backbone, precision in _VARIANTS:
+    for backbone, precision in _variants():
         config = DQNConfig(batch_size=32, precision=precision, network=NetworkConfig(backbone=backbone))
         agent = DQNAgent(space, _action_space(), config, total_timesteps=1)
         buffer = ReplayBuffer(256, space, seed=0)
@@ -262,7 +263,7 @@ def bench_dqn_training(seconds: float) -> Iterator[Result]:
     steps = _WARMUP_STEPS + 30 * max(4, round(seconds))
     runs: dict[tuple[str, str, str], list[float]] = {}
     for _ in range(3):
-        for backbone, precision in _VARIANTS:
+        for backbone, precision in _variants():
             runs.setdefault(("dqn_btom", backbone, precision), []).append(
                 _dqn_btom_rate(backbone, precision, steps)
             )

@@ -2,7 +2,7 @@ import json
 
 import pytest
 
-from dqn_btom.bench import main
+from dqn_btom.bench import _variants, main
 
 
 def test_bench_prints_one_json_line_per_benchmark_with_its_config(capsys):
@@ -20,6 +20,14 @@ def test_bench_prints_one_json_line_per_benchmark_with_its_config(capsys):
         assert set(result) == {"name", "value", "unit", "config"}
         assert result["value"] > 0 and result["unit"] == "steps/s"
         assert result["config"]["cpus"] >= 1
+
+
+@pytest.mark.parametrize("native", [False, True])
+def test_the_network_benchmarks_time_bfloat16_only_where_the_cpu_runs_it_natively(monkeypatch, native):
+    monkeypatch.setattr("dqn_btom.dqn.precision.native_bfloat16", lambda: native)
+    precisions = {precision for _, precision in _variants()}
+    assert precisions == ({"float32", "bfloat16"} if native else {"float32"})
+    assert {backbone for backbone, _ in _variants()} == {"xception_lite", "nature"}
 
 
 # eight fresh interpreters (two jobs for each of four timings): 1.5-2 minutes on 2 cores

@@ -1,8 +1,10 @@
-"""How many CPU threads a run's math uses: PyTorch's and NumPy's BLAS alike.
+"""How many CPU threads a run's math uses: PyTorch's pool as asked, NumPy's BLAS always one.
 
-The agent acts in NumPy (dqn/acting.py), whose OpenBLAS would otherwise start a thread per core: with
-two runs on two cores those threads wait on each other, and a decision of the grid's ACC takes 5 ms
-instead of 1 (measured with the test suite running beside it, docs/performance.md).
+The agent acts in NumPy (dqn/acting.py): batch-1 matrix products, which more threads do not speed up.
+OpenBLAS's own pool would start a thread per core, and its idle threads spin while PyTorch's pool
+runs the update: with two runs on two cores a decision of the grid's ACC took 5 ms instead of 1, and
+one run on two threads (``threads=2``, the default) trained the bench's ACC three times slower, 134 ms
+an act and update against 45 (docs/performance.md, "NumPy's BLAS on one thread").
 """
 
 from __future__ import annotations
@@ -12,6 +14,6 @@ from threadpoolctl import threadpool_limits
 
 
 def use_threads(threads: int) -> None:
-    """Run PyTorch's intra-op pool and NumPy's BLAS on ``threads`` threads from now on."""
+    """Run PyTorch's intra-op pool on ``threads`` threads and NumPy's BLAS on one, from now on."""
     torch.set_num_threads(threads)
-    threadpool_limits(limits=threads, user_api="blas")
+    threadpool_limits(limits=1, user_api="blas")
