@@ -1,9 +1,11 @@
 """Progress a person can follow while a grid trains: one line per finished run (printed by the run
 itself), and after each an overall line — runs done of the total, elapsed time, an estimate of the
-time left from what the finished runs cost, weighted by each run's planned updates and env steps."""
+time left from what the finished runs took: a stage's own runs once one has ended (or those of a stage
+planned alike), before that the planned updates and env steps at the rate the finished runs ran."""
 
 from __future__ import annotations
 
+import re
 import sys
 import threading
 import time
@@ -15,6 +17,7 @@ from dqn_btom.pipeline.cli import sweep_combinations, task_overrides
 from dqn_btom.pipeline.config import compose_config
 
 FINISHED, REUSED = " finished in ", " reused"  # what a run prints when it ends (pipeline/train.py)
+_SECONDS = re.compile(r" finished in (\d+(?:\.\d+)?) s")
 # an env step against an update, in time: rendering, the driver and (ACCA) the ACC's own forward passes
 ENV_STEP_COST = 0.3
 
@@ -49,32 +52,52 @@ def is_run_end(line: str) -> bool:
 
 
 class GridProgress:
-    """Counts the runs of a grid's stages as they end and prints the overall line after each."""
+    """Counts the runs of a grid's stages as they end and prints the overall line after each.
+
+    The planned weights alone misjudge stages unlike the first: in the paper grid an ACCA run's env
+    step drives ten seconds with the driver watching, an ACC run's one, and on an AVX2 EPYC an ACCA run
+    took 2.4-2.8 times less than an ACC run where the weights say 4 (docs/performance.md)."""
 
     def __init__(self, stages: Sequence[Stage], out: TextIO = sys.stdout) -> None:
         self.stages, self.out = list(stages), out
         self.total = sum(s.runs for s in self.stages)
-        self.total_weight = sum(s.runs * s.weight for s in self.stages)
         self.done = 0
-        self.done_weight = 0.0  # of every run that ended
-        self.trained_weight = 0.0  # of the runs that trained (a reused run costs nothing)
+        self.left = [s.runs for s in self.stages]  # runs not yet ended, per stage
+        self.trained = [0] * len(self.stages)  # runs that trained, per stage (a reused run costs nothing)
+        self.seconds = [0.0] * len(self.stages)  # their wall times, as they printed them
         self.started = time.perf_counter()
         self._lock = threading.Lock()  # sweeps side by side count their runs from their own threads
 
     def run_ended(self, stage: int, line: str) -> str:
         """Count one run of ``stages[stage]`` that printed ``line``; returns the overall line."""
-        weight = self.stages[stage].weight
         with self._lock:
             self.done += 1
-            self.done_weight += weight
-            if FINISHED in line:
-                self.trained_weight += weight
+            self.left[stage] -= 1
+            took = _SECONDS.search(line)
+            if took is not None:
+                self.trained[stage] += 1
+                self.seconds[stage] += float(took[1])
             return self.status()
+
+    def _run_seconds(self, stage: int) -> float:
+        """What one more run of ``stages[stage]`` should take: the mean of its own finished runs, else
+        of the stages planned alike, else its weight at the finished runs' seconds per weight."""
+        plan = self.stages[stage]
+        alike = [
+            i for i, s in enumerate(self.stages) if (s.updates, s.env_steps) == (plan.updates, plan.env_steps)
+        ]
+        for group in ([stage], alike):
+            runs = sum(self.trained[i] for i in group)
+            if runs:
+                return sum(self.seconds[i] for i in group) / runs
+        weight_done = sum(n * s.weight for n, s in zip(self.trained, self.stages, strict=True))
+        return plan.weight * sum(self.seconds) / weight_done if weight_done > 0 else 0.0
 
     def status(self) -> str:
         elapsed = time.perf_counter() - self.started
         text = f"[{self.done}/{self.total} runs, {elapsed / 60:.1f} min elapsed"
-        if self.trained_weight > 0:
-            left = (self.total_weight - self.done_weight) * elapsed / self.trained_weight
-            text += f", about {left / 60:.1f} min of training left"
+        run_seconds = sum(self.seconds)
+        if run_seconds > 0:  # runs go side by side: the wall clock per second a run reported
+            ahead = sum(self.left[i] * self._run_seconds(i) for i in range(len(self.stages)))
+            text += f", about {ahead * elapsed / run_seconds / 60:.1f} min of training left"
         return text + "]"

@@ -23,14 +23,27 @@ def test_the_overall_line_counts_runs_and_estimates_the_time_left_from_what_they
     clock = iter([0.0, 60.0, 120.0, 120.0])
     monkeypatch.setattr("dqn_btom.pipeline.progress.time.perf_counter", lambda: next(clock))
     progress = GridProgress([Stage(2, 3, 0), Stage(2, 1, 0)])
-    assert progress.total == 4 and progress.total_weight == 8.0
-    # one expensive run finished after a minute: 5 of 8 weight units left at 20 s each
+    assert progress.total == 4
+    # one expensive run took a minute: one more like it, and two planned a third as costly (20 s each)
     assert progress.run_ended(0, "run acc/clear_noon-seed0 finished in 60 s: ...") == (
         "[1/4 runs, 1.0 min elapsed, about 1.7 min of training left]"
     )
     # a reused run costs no time: the estimate still comes from the runs that trained
     line = progress.run_ended(0, "run acc/clear_noon-seed1 reused")
     assert line == "[2/4 runs, 2.0 min elapsed, about 1.3 min of training left]"
+
+
+def test_a_stage_is_estimated_from_its_own_runs_or_a_stage_planned_alike_once_they_end(monkeypatch):
+    clock = iter([0.0, 40.0, 70.0])
+    monkeypatch.setattr("dqn_btom.pipeline.progress.time.perf_counter", lambda: next(clock))
+    progress = GridProgress([Stage(1, 4, 0), Stage(2, 1, 0), Stage(2, 1, 0)])
+    # by the plans alone the other four runs take a quarter of the first one's 40 s each
+    line = progress.run_ended(0, "run acc/a finished in 40 s: ...")
+    assert line == "[1/5 runs, 0.7 min elapsed, about 0.7 min of training left]"
+    # a run of the second stage took 30 s, three times its plan: its last run and the third stage's
+    # two (planned alike) are expected to take as long, 90 s at the one-run-at-a-time pace so far
+    line = progress.run_ended(1, "run acca/b finished in 30 s: ...")
+    assert line == "[2/5 runs, 1.2 min elapsed, about 1.5 min of training left]"
 
 
 def test_only_the_lines_a_run_prints_as_it_ends_count():
