@@ -17,7 +17,7 @@ from dqn_btom.pipeline.cli import sweep_combinations, task_overrides
 from dqn_btom.pipeline.config import compose_config
 
 FINISHED, REUSED = " finished in ", " reused"  # what a run prints when it ends (pipeline/train.py)
-_SECONDS = re.compile(r" finished in (\d+(?:\.\d+)?) s")
+_SECONDS = re.compile(re.escape(FINISHED) + r"(\d+(?:\.\d+)?) s")  # the run's wall time in that line
 # an env step against an update, in time: rendering, the driver and (ACCA) the ACC's own forward passes
 ENV_STEP_COST = 0.3
 
