@@ -24,11 +24,18 @@ ENV_STEP_COST = 0.3
 
 @dataclass(frozen=True)
 class Stage:
-    """One sweep: how many runs, and the updates and env steps of each."""
+    """One sweep: how many runs, the updates and env steps of each, and what its runs train (the agent,
+    and for an assistant whether it drives a learned ACC, whose decisions cost it time)."""
 
     runs: int
     updates: int
     env_steps: int
+    trains: str = ""
+
+    @property
+    def plan(self) -> tuple[int, int, str]:
+        """What decides a run's cost: sweeps with the same plan take alike."""
+        return self.updates, self.env_steps, self.trains
 
     @property
     def weight(self) -> float:
@@ -44,7 +51,8 @@ def stage_of(args: Sequence[str]) -> Stage:
     steps = exp.total_timesteps or exp.episodes * exp.max_steps
     # the trainer updates at the steps past learning_starts that train_freq divides
     updates = max(0, steps // dqn.train_freq - exp.learning_starts // dqn.train_freq) * dqn.gradient_steps
-    return Stage(len(combos), updates, steps)
+    trains = cfg.agent.name + (" on a learned ACC" if cfg.agent.get("acc_checkpoint") else "")
+    return Stage(len(combos), updates, steps, trains)
 
 
 def is_run_end(line: str) -> bool:
@@ -56,7 +64,8 @@ class GridProgress:
 
     The planned weights alone misjudge stages unlike the first: in the paper grid an ACCA run's env
     step drives ten seconds with the driver watching, an ACC run's one, and on an AVX2 EPYC an ACCA run
-    took 2.4-2.8 times less than an ACC run where the weights say 4 (docs/performance.md)."""
+    took 2.4-2.8 times less than an ACC run where the weights say 4; one on a learned ACC 66 s, one on
+    the classical ACC 56 s, for the same plan of updates and env steps (docs/performance.md)."""
 
     def __init__(self, stages: Sequence[Stage], out: TextIO = sys.stdout) -> None:
         self.stages, self.out = list(stages), out
@@ -83,9 +92,7 @@ class GridProgress:
         """What one more run of ``stages[stage]`` should take: the mean of its own finished runs, else
         of the stages planned alike, else its weight at the finished runs' seconds per weight."""
         plan = self.stages[stage]
-        alike = [
-            i for i, s in enumerate(self.stages) if (s.updates, s.env_steps) == (plan.updates, plan.env_steps)
-        ]
+        alike = [i for i, s in enumerate(self.stages) if s.plan == plan.plan]
         for group in ([stage], alike):
             runs = sum(self.trained[i] for i in group)
             if runs:

@@ -17,6 +17,9 @@ def test_each_sweep_of_the_paper_grid_counts_its_runs_and_their_updates():
     assert (stages[0].updates, stages[0].env_steps) == ((9000 - 400) // 2, 9000)
     assert (stages[1].updates, stages[1].env_steps) == (1500 - 200, 1500)  # the ACCA: every step
     assert stages[0].weight == pytest.approx(4300 + ENV_STEP_COST * 9000)
+    # the assistants on the classical ACC skip the learned ACC's decisions: another plan
+    assert [s.trains for s in stages] == ["acc", "acca on a learned ACC", "acca on a learned ACC", "acca"]
+    assert stages[1].plan == stages[2].plan != stages[3].plan
 
 
 def test_the_overall_line_counts_runs_and_estimates_the_time_left_from_what_they_cost(monkeypatch):
@@ -36,14 +39,16 @@ def test_the_overall_line_counts_runs_and_estimates_the_time_left_from_what_they
 def test_a_stage_is_estimated_from_its_own_runs_or_a_stage_planned_alike_once_they_end(monkeypatch):
     clock = iter([0.0, 40.0, 70.0])
     monkeypatch.setattr("dqn_btom.pipeline.progress.time.perf_counter", lambda: next(clock))
-    progress = GridProgress([Stage(1, 4, 0), Stage(2, 1, 0), Stage(2, 1, 0)])
-    # by the plans alone the other four runs take a quarter of the first one's 40 s each
+    learned = "acca on a learned ACC"
+    stages = [Stage(1, 4, 0, "acc"), Stage(2, 1, 0, learned), Stage(2, 1, 0, learned), Stage(1, 1, 0, "acca")]
+    progress = GridProgress(stages)
+    # by the plans alone the other five runs take a quarter of the first one's 40 s each
     line = progress.run_ended(0, "run acc/a finished in 40 s: ...")
-    assert line == "[1/5 runs, 0.7 min elapsed, about 0.7 min of training left]"
-    # a run of the second stage took 30 s, three times its plan: its last run and the third stage's
-    # two (planned alike) are expected to take as long, 90 s at the one-run-at-a-time pace so far
+    assert line == "[1/6 runs, 0.7 min elapsed, about 0.8 min of training left]"
+    # a run of the second stage took 30 s, three times its plan: its last run and the third stage's two
+    # (planned alike) are expected to take as long; the fourth, another plan, 70 s per 5 planned units
     line = progress.run_ended(1, "run acca/b finished in 30 s: ...")
-    assert line == "[2/5 runs, 1.2 min elapsed, about 1.5 min of training left]"
+    assert line == "[2/6 runs, 1.2 min elapsed, about 1.7 min of training left]"
 
 
 def test_only_the_lines_a_run_prints_as_it_ends_count():
