@@ -130,9 +130,9 @@ def bench_acca_env(seconds: float) -> Iterator[Result]:
 def _variants() -> list[tuple[str, str]]:
     """Both backbones in float32, and in bfloat16 where the CPU runs it natively: training refuses
     emulated bfloat16, which is several times slower (dqn/precision.py)."""
-    from dqn_btom.dqn.precision import native_bfloat16
+    from dqn_btom.dqn.precision import trainable_precisions
 
-    precisions = ("float32", "bfloat16") if native_bfloat16() else ("float32",)
+    precisions = trainable_precisions()
     return [(backbone, precision) for backbone in ("xception_lite", "nature") for precision in precisions]
 
 

@@ -119,7 +119,7 @@ def bench_grid(seconds: float) -> Iterator[dict[str, Any]]:
     """Aggregate updates/s of ``JOBS`` one-thread jobs per network and precision (bfloat16 where the CPU
     runs it natively), and the grid's minutes of updates at those rates; then the learned ACC's aggregate
     decisions/s (float32, as it acts) and the minutes of them in the grid's learned-ACC training."""
-    from dqn_btom.dqn.precision import native_bfloat16
+    from dqn_btom.dqn.precision import trainable_precisions
     from dqn_btom.pipeline.grid import Grid
     from dqn_btom.pipeline.progress import stage_of
     from dqn_btom.pipeline.reproduce import train_commands
@@ -128,7 +128,7 @@ def bench_grid(seconds: float) -> Iterator[dict[str, Any]]:
     commands = train_commands(grid, Path("runs/reproduce") / grid.name, False)
     stages = [stage_of(args) for args in commands]
     updates = {"acc": stages[0].runs * stages[0].updates, "acca": sum(s.runs * s.updates for s in stages[1:])}
-    for precision in ("float32", "bfloat16") if native_bfloat16() else ("float32",):
+    for precision in trainable_precisions():
         rates = {}
         for agent_name in ("acc", "acca"):
             stage = grid.acc if agent_name == "acc" else grid.acca

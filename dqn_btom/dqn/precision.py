@@ -29,6 +29,11 @@ def native_bfloat16(cpuinfo: str | None = None) -> bool:
     return any(flag in flags for flag in _NATIVE_FLAGS)
 
 
+def trainable_precisions() -> tuple[str, ...]:
+    """The precisions a run can train in on this CPU: float32, and bfloat16 where it is native."""
+    return ("float32", "bfloat16") if native_bfloat16() else ("float32",)
+
+
 def resolve(precision: str, native: bool | None = None) -> str:
     """``auto`` becomes bfloat16 on a CPU with native bfloat16 and float32 elsewhere; the others stay."""
     if precision not in PRECISIONS:
