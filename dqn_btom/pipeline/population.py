@@ -214,12 +214,12 @@ def reproduce_population(grid: PopulationGrid, runs_root: Path, results: Path, f
     acc = acc_command(grid, runs_root)
     if acc is not None:
         commands.append("dqn-btom-train " + shlex.join(acc))
-        progress = GridProgress([stage_of(acc)])
+        progress = GridProgress([stage_of(acc)], jobs=grid.acc_grid.jobs)
         print(f"the ACC ({grid.acc}'s, reused where trained): {progress.total} runs\n$ {commands[-1]}")
         reproduce._run_sweep(acc, lambda line: progress.run_ended(0, line))
     sweeps = train_commands(grid, runs_root, force)
     commands += ["dqn-btom-train " + shlex.join(args) for args in sweeps]
-    progress = GridProgress([stage_of(args) for args in sweeps])
+    progress = GridProgress([stage_of(args) for args in sweeps], jobs=grid.jobs)
     print(f"\nthe assistants: {progress.total} runs, {grid.jobs} at a time", flush=True)
     print("\n".join(f"$ {command}" for command in commands[-len(sweeps) :]), flush=True)
     reproduce.run_sweeps_side_by_side(sweeps, progress)

@@ -1,7 +1,8 @@
 """Progress a person can follow while a grid trains: one line per finished run (printed by the run
 itself), and after each an overall line — runs done of the total, elapsed time, an estimate of the
 time left from what the finished runs took: a stage's own runs once one has ended (or those of a stage
-planned alike), before that the planned updates and env steps at the rate the finished runs ran."""
+planned alike), before that the planned updates and env steps at the rate the finished runs ran; the
+runs' seconds left shared among the jobs that run side by side."""
 
 from __future__ import annotations
 
@@ -18,8 +19,13 @@ from dqn_btom.pipeline.config import compose_config
 
 FINISHED, REUSED = " finished in ", " reused"  # what a run prints when it ends (pipeline/train.py)
 _SECONDS = re.compile(re.escape(FINISHED) + r"(\d+(?:\.\d+)?) s")  # the run's wall time in that line
-# an env step against an update, in time: rendering, the driver and (ACCA) the ACC's own forward passes
-ENV_STEP_COST = 0.3
+# An env step against an update, in time, by what the run trains. An ACC's step renders and drives 1 s;
+# an assistant's drives ten 1 s decisions of the ACC with the driver watching, and on a learned ACC
+# each decision is also a forward pass. Fitted to three paper grids on AVX2 and AVX-512 EPYCs: an
+# assistant's run on a learned ACC took 0.37-0.42 of an ACC run, on the classical ACC 0.28-0.35
+# (docs/performance.md, "The time-left estimate's first lines").
+ENV_STEP_COST = {("acc", False): 0.3, ("acca", False): 0.6, ("acca", True): 1.0}
+OTHER_ENV_STEP_COST = 0.3  # an agent the table does not know (the gym agents)
 
 
 @dataclass(frozen=True)
@@ -30,17 +36,23 @@ class Stage:
     runs: int
     updates: int
     env_steps: int
-    trains: str = ""
+    agent: str = ""
+    learned_acc: bool = False
 
     @property
-    def plan(self) -> tuple[int, int, str]:
+    def trains(self) -> str:
+        return self.agent + (" on a learned ACC" if self.learned_acc else "")
+
+    @property
+    def plan(self) -> tuple[int, int, str, bool]:
         """What decides a run's cost: sweeps with the same plan take alike."""
-        return self.updates, self.env_steps, self.trains
+        return self.updates, self.env_steps, self.agent, self.learned_acc
 
     @property
     def weight(self) -> float:
         """What one run costs, in update-equivalents."""
-        return self.updates + ENV_STEP_COST * self.env_steps
+        cost = ENV_STEP_COST.get((self.agent, self.learned_acc), OTHER_ENV_STEP_COST)
+        return self.updates + cost * self.env_steps
 
 
 def stage_of(args: Sequence[str]) -> Stage:
@@ -51,8 +63,7 @@ def stage_of(args: Sequence[str]) -> Stage:
     steps = exp.total_timesteps or exp.episodes * exp.max_steps
     # the trainer updates at the steps past learning_starts that train_freq divides
     updates = max(0, steps // dqn.train_freq - exp.learning_starts // dqn.train_freq) * dqn.gradient_steps
-    trains = cfg.agent.name + (" on a learned ACC" if cfg.agent.get("acc_checkpoint") else "")
-    return Stage(len(combos), updates, steps, trains)
+    return Stage(len(combos), updates, steps, cfg.agent.name, bool(cfg.agent.get("acc_checkpoint")))
 
 
 def is_run_end(line: str) -> bool:
@@ -62,13 +73,15 @@ def is_run_end(line: str) -> bool:
 class GridProgress:
     """Counts the runs of a grid's stages as they end and prints the overall line after each.
 
-    The planned weights alone misjudge stages unlike the first: in the paper grid an ACCA run's env
-    step drives ten seconds with the driver watching, an ACC run's one, and on an AVX2 EPYC an ACCA run
-    took 2.4-2.8 times less than an ACC run where the weights say 4; one on a learned ACC 66 s, one on
-    the classical ACC 56 s, for the same plan of updates and env steps (docs/performance.md)."""
+    The planned weights are a stage's estimate only until one of its runs (or of a stage planned alike)
+    has ended: they are fitted across machines, a stage's own runs are this machine's. The runs' seconds
+    left are shared among the ``jobs`` that run side by side. The elapsed time per second the finished
+    runs reported is no measure of that: while the partners of the runs that ended still run, it is
+    up to ``jobs`` times too large.
+    """
 
-    def __init__(self, stages: Sequence[Stage], out: TextIO = sys.stdout) -> None:
-        self.stages, self.out = list(stages), out
+    def __init__(self, stages: Sequence[Stage], jobs: int = 1, out: TextIO = sys.stdout) -> None:
+        self.stages, self.jobs, self.out = list(stages), jobs, out
         self.total = sum(s.runs for s in self.stages)
         self.done = 0
         self.left = [s.runs for s in self.stages]  # runs not yet ended, per stage
@@ -104,7 +117,7 @@ class GridProgress:
         elapsed = time.perf_counter() - self.started
         text = f"[{self.done}/{self.total} runs, {elapsed / 60:.1f} min elapsed"
         run_seconds = sum(self.seconds)
-        if run_seconds > 0:  # runs go side by side: the wall clock per second a run reported
+        if run_seconds > 0:
             ahead = sum(self.left[i] * self._run_seconds(i) for i in range(len(self.stages)))
-            text += f", about {ahead * elapsed / run_seconds / 60:.1f} min of training left"
+            text += f", about {ahead / self.jobs / 60:.1f} min of training left"
         return text + "]"

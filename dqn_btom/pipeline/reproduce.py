@@ -161,7 +161,7 @@ def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -
     started = time.perf_counter()
     commands = []
     sweeps = train_commands(grid, root, force)
-    progress = GridProgress([stage_of(args) for args in sweeps])
+    progress = GridProgress([stage_of(args) for args in sweeps], jobs=grid.jobs)
     print(f"{progress.total} runs in {len(sweeps)} sweeps, {grid.jobs} at a time", flush=True)
     for index, args in enumerate(sweeps):
         commands.append("dqn-btom-train " + shlex.join(args))

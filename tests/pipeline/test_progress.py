@@ -16,16 +16,17 @@ def test_each_sweep_of_the_paper_grid_counts_its_runs_and_their_updates():
     # the ACC: 9,000 env steps, learning from step 400, an update every second step
     assert (stages[0].updates, stages[0].env_steps) == ((9000 - 400) // 2, 9000)
     assert (stages[1].updates, stages[1].env_steps) == (1500 - 200, 1500)  # the ACCA: every step
-    assert stages[0].weight == pytest.approx(4300 + ENV_STEP_COST * 9000)
-    # the assistants on the classical ACC skip the learned ACC's decisions: another plan
+    assert stages[0].weight == pytest.approx(4300 + ENV_STEP_COST["acc", False] * 9000)
+    # the assistants on the classical ACC skip the learned ACC's decisions: another plan, and cheaper
     assert [s.trains for s in stages] == ["acc", "acca on a learned ACC", "acca on a learned ACC", "acca"]
     assert stages[1].plan == stages[2].plan != stages[3].plan
+    assert stages[0].weight > stages[1].weight > stages[3].weight > stages[3].updates
 
 
 def test_the_overall_line_counts_runs_and_estimates_the_time_left_from_what_they_cost(monkeypatch):
     clock = iter([0.0, 60.0, 120.0, 120.0])
     monkeypatch.setattr("dqn_btom.pipeline.progress.time.perf_counter", lambda: next(clock))
-    progress = GridProgress([Stage(2, 3, 0), Stage(2, 1, 0)])
+    progress = GridProgress([Stage(2, 3, 0), Stage(2, 1, 0)], jobs=1)
     assert progress.total == 4
     # one expensive run took a minute: one more like it, and two planned a third as costly (20 s each)
     assert progress.run_ended(0, "run acc/clear_noon-seed0 finished in 60 s: ...") == (
@@ -33,15 +34,14 @@ def test_the_overall_line_counts_runs_and_estimates_the_time_left_from_what_they
     )
     # a reused run costs no time: the estimate still comes from the runs that trained
     line = progress.run_ended(0, "run acc/clear_noon-seed1 reused")
-    assert line == "[2/4 runs, 2.0 min elapsed, about 1.3 min of training left]"
+    assert line == "[2/4 runs, 2.0 min elapsed, about 0.7 min of training left]"
 
 
 def test_a_stage_is_estimated_from_its_own_runs_or_a_stage_planned_alike_once_they_end(monkeypatch):
     clock = iter([0.0, 40.0, 70.0])
     monkeypatch.setattr("dqn_btom.pipeline.progress.time.perf_counter", lambda: next(clock))
-    learned = "acca on a learned ACC"
-    stages = [Stage(1, 4, 0, "acc"), Stage(2, 1, 0, learned), Stage(2, 1, 0, learned), Stage(1, 1, 0, "acca")]
-    progress = GridProgress(stages)
+    stages = [Stage(1, 4, 0, "acc"), Stage(2, 1, 0, "acca", True), Stage(2, 1, 0, "acca", True)]
+    progress = GridProgress([*stages, Stage(1, 1, 0, "acca")])
     # by the plans alone the other five runs take a quarter of the first one's 40 s each
     line = progress.run_ended(0, "run acc/a finished in 40 s: ...")
     assert line == "[1/6 runs, 0.7 min elapsed, about 0.8 min of training left]"
@@ -49,6 +49,21 @@ def test_a_stage_is_estimated_from_its_own_runs_or_a_stage_planned_alike_once_th
     # (planned alike) are expected to take as long; the fourth, another plan, 70 s per 5 planned units
     line = progress.run_ended(1, "run acca/b finished in 30 s: ...")
     assert line == "[2/6 runs, 1.2 min elapsed, about 1.7 min of training left]"
+
+
+def test_the_runs_seconds_left_are_shared_among_the_jobs_that_run_side_by_side(monkeypatch):
+    clock = iter([0.0, 60.0, 62.0, 140.0])
+    monkeypatch.setattr("dqn_btom.pipeline.progress.time.perf_counter", lambda: next(clock))
+    progress = GridProgress([Stage(6, 1, 0)], jobs=2)
+    # one run ended after 60 s, its partner still running: five more of 60 s, two at a time
+    assert progress.run_ended(0, "run a finished in 60 s: ...") == (
+        "[1/6 runs, 1.0 min elapsed, about 2.5 min of training left]"
+    )
+    line = progress.run_ended(0, "run b finished in 60 s: ...")
+    assert line == "[2/6 runs, 1.0 min elapsed, about 2.0 min of training left]"
+    # a slower run (a busy hour) raises the mean the rest are expected to take: 200 s / 3
+    line = progress.run_ended(0, "run c finished in 80 s: ...")
+    assert line == "[3/6 runs, 2.3 min elapsed, about 1.7 min of training left]"
 
 
 def test_only_the_lines_a_run_prints_as_it_ends_count():
