@@ -7,12 +7,10 @@ runs' seconds left shared among the jobs that run side by side."""
 from __future__ import annotations
 
 import re
-import sys
 import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TextIO
 
 from dqn_btom.pipeline.cli import sweep_combinations, task_overrides
 from dqn_btom.pipeline.config import compose_config
@@ -38,10 +36,6 @@ class Stage:
     env_steps: int
     agent: str = ""
     learned_acc: bool = False
-
-    @property
-    def trains(self) -> str:
-        return self.agent + (" on a learned ACC" if self.learned_acc else "")
 
     @property
     def plan(self) -> tuple[int, int, str, bool]:
@@ -80,8 +74,8 @@ class GridProgress:
     up to ``jobs`` times too large.
     """
 
-    def __init__(self, stages: Sequence[Stage], jobs: int = 1, out: TextIO = sys.stdout) -> None:
-        self.stages, self.jobs, self.out = list(stages), jobs, out
+    def __init__(self, stages: Sequence[Stage], jobs: int = 1) -> None:
+        self.stages, self.jobs = list(stages), jobs
         self.total = sum(s.runs for s in self.stages)
         self.done = 0
         self.left = [s.runs for s in self.stages]  # runs not yet ended, per stage

@@ -18,7 +18,12 @@ def test_each_sweep_of_the_paper_grid_counts_its_runs_and_their_updates():
     assert (stages[1].updates, stages[1].env_steps) == (1500 - 200, 1500)  # the ACCA: every step
     assert stages[0].weight == pytest.approx(4300 + ENV_STEP_COST["acc", False] * 9000)
     # the assistants on the classical ACC skip the learned ACC's decisions: another plan, and cheaper
-    assert [s.trains for s in stages] == ["acc", "acca on a learned ACC", "acca on a learned ACC", "acca"]
+    assert [(s.agent, s.learned_acc) for s in stages] == [
+        ("acc", False),
+        ("acca", True),
+        ("acca", True),
+        ("acca", False),
+    ]
     assert stages[1].plan == stages[2].plan != stages[3].plan
     assert stages[0].weight > stages[1].weight > stages[3].weight > stages[3].updates
 
