@@ -4,16 +4,22 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: venv test test-fast lint format bench tensorboard mutation reproduce reproduce-quick reproduce-population clean
+.PHONY: venv lock test test-fast lint format bench tensorboard mutation reproduce reproduce-quick reproduce-population clean
 
 venv: $(STAMP)
 
-# Re-installs when pyproject.toml changes; a fresh clone gets the venv on its first make call.
-$(STAMP): pyproject.toml
+# Re-installs when pyproject.toml or the lock changes; a fresh clone gets the venv on its first make call.
+# pyproject.toml holds the supported ranges, requirements.lock the exact versions measured with.
+$(STAMP): pyproject.toml requirements.lock
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -c requirements.lock -e '.[dev]'
 	@touch $(STAMP)
+
+# Rewrite requirements.lock from what the venv has (after changing a range in pyproject.toml).
+lock: $(STAMP)
+	@{ sed -n '1,3p' requirements.lock; $(PY) -m pip freeze --exclude-editable | grep -iv '^dqn.btom'; } > requirements.lock.new
+	@mv requirements.lock.new requirements.lock
 
 # On every core (pytest-xdist); tests/conftest.py starts the longest tests first.
 test: $(STAMP)
@@ -33,7 +39,7 @@ format: $(STAMP)
 bench: $(STAMP)
 	$(VENV)/bin/dqn-btom-bench
 
-# Mutation testing of the core (docs/mutation.md): about 36 minutes on 2 cores (AMD EPYC), not part of `make test`.
+# Mutation testing of the core (docs/reference/mutation.md): about 36 minutes on 2 cores (AMD EPYC), not part of `make test`.
 mutation: $(STAMP)
 	rm -rf mutants
 	OMP_NUM_THREADS=1 $(VENV)/bin/mutmut run --max-children 2
@@ -42,17 +48,17 @@ mutation: $(STAMP)
 tensorboard: $(STAMP)
 	$(VENV)/bin/tensorboard --logdir runs --host 127.0.0.1
 
-# The paper's grid (experiments/paper.yaml); a rerun reuses finished runs, FORCE=1 retrains them all.
+# The paper's grid (grids/paper.yaml); a rerun reuses finished runs, FORCE=1 retrains them all.
 reproduce: $(STAMP)
-	$(VENV)/bin/dqn-btom-reproduce --grid experiments/paper.yaml --results results $(if $(FORCE),--force)
+	$(VENV)/bin/dqn-btom-reproduce --grid grids/paper.yaml --results results $(if $(FORCE),--force)
 
-# One assistant for every driver (experiments/population.yaml, issue 13): not part of the paper grid.
+# One assistant for every driver (grids/population.yaml, issue 13): not part of the paper grid.
 reproduce-population: $(STAMP)
-	$(VENV)/bin/dqn-btom-population --grid experiments/population.yaml --results results/population $(if $(FORCE),--force)
+	$(VENV)/bin/dqn-btom-population --grid grids/population.yaml --results results/population $(if $(FORCE),--force)
 
 # The same pipeline on the quick preset: a couple of minutes, numbers that mean nothing.
 reproduce-quick: $(STAMP)
-	$(VENV)/bin/dqn-btom-reproduce --grid experiments/quick.yaml --results results-quick $(if $(FORCE),--force)
+	$(VENV)/bin/dqn-btom-reproduce --grid grids/quick.yaml --results results-quick $(if $(FORCE),--force)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache renders results-quick mutants

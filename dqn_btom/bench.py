@@ -1,6 +1,6 @@
 """``dqn-btom-bench``: speed and memory benchmarks, one JSON line each (name, value, unit, config).
 
-Benchmarks measure; tests never assert wall-clock thresholds. docs/performance.md's table records
+Benchmarks measure; tests never assert wall-clock thresholds. docs/notebook/performance.md's table records
 these lines with the machine they ran on.
 """
 

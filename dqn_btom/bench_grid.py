@@ -3,7 +3,7 @@ networks (the ACC's, the ACCA's) with 2 jobs x 1 thread, as ``make reproduce`` r
 minutes of updates the grid's sweeps therefore need; then the learned ACC's decisions per second inside
 the ACCA (one observation at a time, as the agent acts; and 24 at once, as the population grid's
 held-out drives side by side take them) and the minutes the grid's learned-ACC sweeps spend on them
-while training (docs/performance.md). The two are most of a grid's time, so these lines
+while training (docs/notebook/performance.md). The two are most of a grid's time, so these lines
 can be watched between releases without running the grid."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Any
 
 JOBS = 2
 BATCH = 24  # the population grid's held-out drivers, driven side by side (population_eval.drive_many)
-PAPER_GRID = Path(__file__).resolve().parent.parent / "experiments" / "paper.yaml"
+PAPER_GRID = Path(__file__).resolve().parent.parent / "grids" / "paper.yaml"
 
 
 def _calls_per_second(call: Any, inputs: list[Any], seconds: float, warmup: int) -> float:
@@ -82,10 +82,10 @@ def _decisions_per_second(overrides: list[str], seconds: float, batch: int, queu
         obs, _, terminated, truncated, _ = env.step(int(env.action_space.sample()))
         frames.append(env.reset()[0] if terminated or truncated else obs)
     if batch == 1:
-        queue.put(_calls_per_second(agent.perceive, frames, seconds, warmup=10))
+        queue.put(_calls_per_second(agent.q_and_aux, frames, seconds, warmup=10))
         return
     batches = [[frames[(k + i) % len(frames)] for i in range(batch)] for k in range(10)]
-    queue.put(batch * _calls_per_second(agent.perceive_many, batches, seconds, warmup=3))
+    queue.put(batch * _calls_per_second(agent.q_and_aux_many, batches, seconds, warmup=3))
 
 
 def _in_parallel(target: Any, args: tuple[Any, ...]) -> float:
@@ -120,9 +120,9 @@ def bench_grid(seconds: float) -> Iterator[dict[str, Any]]:
     runs it natively), and the grid's minutes of updates at those rates; then the learned ACC's aggregate
     decisions/s (float32, as it acts) and the minutes of them in the grid's learned-ACC training."""
     from dqn_btom.dqn.precision import trainable_precisions
-    from dqn_btom.pipeline.grid import Grid
+    from dqn_btom.pipeline.paper.grid import Grid
+    from dqn_btom.pipeline.paper.reproduce import train_commands
     from dqn_btom.pipeline.progress import stage_of
-    from dqn_btom.pipeline.reproduce import train_commands
 
     grid = Grid.load(PAPER_GRID)
     commands = train_commands(grid, Path("runs/reproduce") / grid.name, False)
@@ -145,7 +145,7 @@ def bench_grid(seconds: float) -> Iterator[dict[str, Any]]:
             }
         minutes = sum(updates[a] / rates[a] for a in rates) / 60.0
         config = {
-            "grid": "experiments/paper.yaml",
+            "grid": "grids/paper.yaml",
             "precision": precision,
             **{f"{a}_updates": n for a, n in updates.items()},
         }
@@ -161,5 +161,5 @@ def bench_grid(seconds: float) -> Iterator[dict[str, Any]]:
         "config": {**config, "batch": BATCH},
     }
     decisions = _learned_acc_decisions(grid, commands)
-    config = {"grid": "experiments/paper.yaml", "precision": "float32", "decisions": decisions}
+    config = {"grid": "grids/paper.yaml", "precision": "float32", "decisions": decisions}
     yield {"name": "grid_learned_acc_time", "value": decisions / rate / 60.0, "unit": "min", "config": config}

@@ -54,7 +54,7 @@ class ConstantTimeGapController:
         return accel
 
 
-class ClassicalACCPolicy:
+class DiscreteClassicalACC:
     """The constant-time-gap controller acting in the discrete ACC env: the nearest allowed action, or
     when braking the gentlest one that brakes at least as hard as asked.
 

@@ -6,8 +6,8 @@ import pytest
 from dqn_btom import presets
 from dqn_btom.controllers import (
     BeliefGreedyAssistant,
-    ClassicalACCPolicy,
     ConstantTimeGapController,
+    DiscreteClassicalACC,
     OracleAssistant,
     step_towards,
 )
@@ -15,7 +15,7 @@ from dqn_btom.envs import ACCEnv
 from dqn_btom.envs.acca import DECREASE, INCREASE, KEEP, SET
 
 
-def run_episode(env: ACCEnv, policy: ClassicalACCPolicy, seed: int) -> tuple[bool, list[float]]:
+def run_episode(env: ACCEnv, policy: DiscreteClassicalACC, seed: int) -> tuple[bool, list[float]]:
     obs, info = env.reset(seed=seed)
     errors = []
     while True:
@@ -29,14 +29,14 @@ def run_episode(env: ACCEnv, policy: ClassicalACCPolicy, seed: int) -> tuple[boo
 @pytest.mark.parametrize("lead", presets.available("lead"))
 def test_classical_acc_never_collides_over_100_episodes(lead):
     env = ACCEnv({"world": {"lead": lead}, "max_steps": 60, "time_limit": 60.0})
-    policy = ClassicalACCPolicy(env.config.accelerations)
+    policy = DiscreteClassicalACC(env.config.accelerations)
     collisions = sum(run_episode(env, policy, seed)[0] for seed in range(100))
     assert collisions == 0
 
 
 def test_classical_acc_tracks_the_set_gap_in_steady_following():
     env = ACCEnv({"world": {"lead": "constant"}, "max_steps": 60, "time_limit": 60.0})
-    policy = ClassicalACCPolicy(env.config.accelerations)
+    policy = DiscreteClassicalACC(env.config.accelerations)
     errors = [e for seed in range(100) for e in run_episode(env, policy, seed)[1]]
     rms = float(np.sqrt(np.mean(np.square(errors))))
     print(f"classical ACC steady-state RMS gap error: {rms:.3f} s over 100 episodes")
@@ -64,7 +64,7 @@ def test_safety_override_asks_for_the_braking_physics_needs():
 
 
 def test_policy_picks_the_nearest_allowed_acceleration():
-    policy = ClassicalACCPolicy([-3.5, -1.0, 0.0, 1.0])
+    policy = DiscreteClassicalACC([-3.5, -1.0, 0.0, 1.0])
     obs = {"speed": np.array([10.0]), "set_gap": np.array([2.0])}
     assert policy.act(obs, {"distance": 22.0, "lead_speed": 10.0}) == 2
     assert policy.act(obs, {"distance": 8.0, "lead_speed": 4.0}) == 0

@@ -99,6 +99,43 @@ def test_each_layer_imports_only_what_lies_upstream_of_it(layer):
     assert wrong == {}
 
 
+def _study(module: str) -> str:
+    """``pipeline`` for the modules that run one config, ``paper`` / ``population`` for the two studies."""
+    parts = module.split(".")
+    return parts[2] if len(parts) > 3 and parts[1] == "pipeline" else "pipeline"
+
+
+# inside pipeline/: running one config knows no study; the population study drives the paper grid's ACCs
+STUDIES = {"pipeline": set(), "paper": {"pipeline"}, "population": {"pipeline", "paper"}}
+
+
+@pytest.mark.parametrize("study", sorted(STUDIES))
+def test_inside_the_pipeline_each_study_imports_only_what_runs_one_config_and_the_studies_before_it(study):
+    wrong = {}
+    for module, imported in GRAPH.items():
+        if _layer(module) != "pipeline" or _study(module) != study:
+            continue
+        bad = {m for m in imported if _layer(m) == "pipeline" and _study(m) not in STUDIES[study] | {study}}
+        if bad:
+            wrong[module] = sorted(bad)
+    assert wrong == {}
+
+
+def test_the_two_studies_are_subpackages_that_read_alike():
+    for study in ("paper", "population"):
+        names = {p.stem for p in (ROOT / "pipeline" / study).glob("*.py")}
+        assert {"__init__", "grid", "reproduce", "report", "page", "figures"} <= names, study
+
+
+def test_the_study_layer_check_sees_an_import_against_the_flow(monkeypatch):
+    core = "dqn_btom.pipeline.train"
+    monkeypatch.setitem(GRAPH, core, {*GRAPH[core], "dqn_btom.pipeline.paper.report"})
+    with pytest.raises(AssertionError):
+        test_inside_the_pipeline_each_study_imports_only_what_runs_one_config_and_the_studies_before_it(
+            "pipeline"
+        )
+
+
 LONGEST_FUNCTION, LONGEST_FILE = 60, 360  # lines; beyond them a module does more than one job
 
 
@@ -116,8 +153,8 @@ def test_no_function_or_module_grows_past_one_screen_of_reading():
     assert long == {}
 
 
-# a path the package's docstrings and comments cite: docs/..., dqn_btom/..., tests/..., experiments/...
-CITED = re.compile(r"\b((?:docs|dqn_btom|tests|experiments|tools|results)/[\w/-]*\.[a-z]+)\b")
+# a path the package's docstrings and comments cite: docs/..., dqn_btom/..., tests/..., grids/...
+CITED = re.compile(r"\b((?:docs|dqn_btom|tests|grids|tools|results)/[\w/-]*\.[a-z]+)\b")
 
 
 def test_every_file_a_docstring_or_comment_cites_exists():

@@ -124,11 +124,11 @@ def test_one_assistant_trained_on_the_population_serves_two_unseen_drivers_bette
 ):
     from dqn_btom.controllers import FixedGapAssistant
     from dqn_btom.envs import ACCAEnv
-    from dqn_btom.pipeline.population import PopulationGrid
-    from dqn_btom.pipeline.population_eval import drive, drive_metrics
+    from dqn_btom.pipeline.population.evaluate import drive, drive_metrics
+    from dqn_btom.pipeline.population.grid import PopulationGrid
 
     # the population grid's own assistant: its detector, drift, policy average, set action and camera
-    grid_overrides = PopulationGrid.load("experiments/population.yaml").overrides
+    grid_overrides = PopulationGrid.load("grids/population.yaml").overrides
     agent, plan, _ = trained(
         tmp_path,
         [

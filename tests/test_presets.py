@@ -85,6 +85,9 @@ def test_require_finite_names_the_first_field_holding_nan_or_inf_and_ignores_oth
 
 
 NOT_CONFIGS = {"Tick"}  # what happened at one physics step: a record, not anyone's input
+# the Hydra schema mirrors the configs for OmegaConf's type checks; the builder refuses non-finite values
+# (tests/pipeline/test_schema.py), the schema's dataclasses are never built with user values
+NOT_MODULES = {"dqn_btom.pipeline.schema"}
 
 
 def _package_configs() -> list[type]:
@@ -92,6 +95,8 @@ def _package_configs() -> list[type]:
 
     found = []
     for module_info in pkgutil.walk_packages(dqn_btom.__path__, "dqn_btom."):
+        if module_info.name in NOT_MODULES:
+            continue
         module = importlib.import_module(module_info.name)
         for value in vars(module).values():
             if (

@@ -1,13 +1,13 @@
 """A Q-network's forward pass for one observation, in NumPy: how the agent acts and perceives.
 
-At batch 1 the small backbones are call overhead, not arithmetic. oneDNN's convolution costs 80-100 us a
-call at 36x64 whatever its size, the grid's ACC makes eleven of them a decision, and every module call
-adds PyTorch's dispatch; the same pass as NumPy index gathers and matrix products (im2col) takes well
-under half the time (docs/performance.md, "Acting in NumPy"). Each separable convolution (a depthwise
+At batch 1 the small backbones are call overhead, not arithmetic: each oneDNN convolution call costs
+about the same whatever its size, the grid's ACC makes eleven of them a decision, and every module call
+adds PyTorch's dispatch; the same pass as NumPy index gathers and matrix products (im2col) is faster
+(docs/notebook/performance.md, "Acting in NumPy", has the timings). Each separable convolution (a depthwise
 3x3, then a pointwise 1x1) is linear, and so is the dense 3x3 convolution with weights
 ``W[o, c] = P[o, c] * D[c]`` and the pointwise bias: it runs as one gather and one product. In a batch
 the dense form's nine-fold arithmetic costs more than the calls it saves, so learning (and
-``perceive_many``) keeps the network's own separable form. The two agree up to float rounding (~1e-6 on
+``q_and_aux_many``) keeps the network's own separable form. The two agree up to float rounding (~1e-6 on
 a Q-value), not bit for bit.
 
 The NumPy weights are read again after :meth:`ActingCopy.invalidate` (the agent calls it after every

@@ -78,12 +78,12 @@ class DQNAgent:
         q, _ = self._one(self.greedy if eval_mode else self.online, obs)
         return int(np.argmax(q))
 
-    def perceive(self, obs: Observation) -> tuple[np.ndarray, np.ndarray | None]:
+    def q_and_aux(self, obs: Observation) -> tuple[np.ndarray, np.ndarray | None]:
         """Q(obs, .) and the auxiliary head's prediction (None without one) for one observation."""
         return self._one(self.greedy, obs)
 
-    def perceive_many(self, observations: list[Observation]) -> list[tuple[np.ndarray, np.ndarray | None]]:
-        """:meth:`perceive` for several observations in one batched forward pass of the greedy network
+    def q_and_aux_many(self, observations: list[Observation]) -> list[tuple[np.ndarray, np.ndarray | None]]:
+        """:meth:`q_and_aux` for several observations in one batched forward pass of the greedy network
         (separable, not folded: in a batch the fold's dense arithmetic costs more than it saves)."""
         first = observations[0]
         if isinstance(first, Mapping):
@@ -147,6 +147,7 @@ class DQNAgent:
         grad_norm = torch.nn.utils.clip_grad_norm_(self.online.parameters(), c.max_grad_norm)
         self.optimizer.step()
         self.updates += 1
+        self._update_policy_average()
         self._update_target()
         self._weights_changed()
         return {
@@ -179,12 +180,15 @@ class DQNAgent:
                 values = self.target(obs).float()
         return values.max(dim=1).values - values.gather(1, action[:, None]).squeeze(1)
 
-    def _update_target(self) -> None:
-        """The online net's copies after an update: the policy average, and the target net (averaged
-        in with ``tau`` < 1, else copied every ``target_update_interval`` updates)."""
-        c = self.config
+    def _update_policy_average(self) -> None:
+        """The moving average of the online weights that acts greedily (``policy_ema``), if any."""
         if self.average is not None:
-            average_into(self.average, self.online, c.policy_ema)
+            average_into(self.average, self.online, self.config.policy_ema)
+
+    def _update_target(self) -> None:
+        """The target net after an update: averaged in with ``tau`` < 1, else copied every
+        ``target_update_interval`` updates."""
+        c = self.config
         if c.tau < 1.0:
             average_into(self.target, self.online, c.tau)
         elif self.updates % c.target_update_interval == 0:

@@ -18,9 +18,9 @@ class DQNConfig:
     ``exploration_initial`` to ``exploration_final`` over ``exploration_fraction`` of the run's steps.
     ``augment_shift`` > 0 pads images by that many pixels and crops them back at a random offset
     (DrQ's random shift, for any aspect ratio). ``precision="bfloat16"`` runs the networks under CPU
-    autocast (weights, loss and optimiser stay float32): about 1.5x faster updates on CPUs with
-    AVX512-BF16, at bfloat16's three significant digits; ``"auto"`` picks bfloat16 where the CPU runs
-    it natively and float32 elsewhere (``dqn_btom/dqn/precision.py``).
+    autocast (weights, loss and optimiser stay float32): faster updates on CPUs with AVX512-BF16
+    (docs/notebook/performance.md), at bfloat16's three significant digits; ``"auto"`` picks bfloat16
+    where the CPU runs it natively and float32 elsewhere (``dqn_btom/dqn/precision.py``).
 
     ``aux_weight`` > 0 adds the mean squared error of the network's auxiliary head against the env's
     ``info["aux_targets"]`` to the TD loss. ``relabel_fraction`` > 0 replays that share of each batch
@@ -36,8 +36,8 @@ class DQNConfig:
     ``action_gap`` = alpha > 0 learns with Bellemare et al. (2016)'s advantage-learning operator: the TD
     target less alpha * (max_b Q'(s, b) - Q'(s, a)), by the target net. It widens the gap between the
     best action's value and the others', so that an approximation error no longer reorders actions of
-    nearly equal value (the learned ACC's greedy action at its set gap, docs/learned_acc.md); the greedy
-    policy it converges to is the optimal one.
+    nearly equal value (the learned ACC's greedy action at its set gap, docs/notebook/learned_acc.md);
+    the greedy policy it converges to is the optimal one.
     """
 
     gamma: float = 0.99

@@ -2,9 +2,9 @@
 
 Each rollout (a job) runs in its own thread and asks for decisions one observation at a time, exactly as
 it would alone; a round is answered when every job still running is waiting, by one batched forward pass
-(``DQNAgent.perceive_many``). The point is batching, not parallelism: only one thread runs Python at a
+(``DQNAgent.q_and_aux_many``). The point is batching, not parallelism: only one thread runs Python at a
 time, but a forward pass of the small backbones at batch 1 is call overhead (dqn/acting.py), so 24
-decisions in one batch cost about an eighth of 24 single ones (docs/performance.md).
+decisions in one batch cost about an eighth of 24 single ones (docs/notebook/performance.md).
 
 Which requests share a round does not depend on thread scheduling: every running job waits exactly once
 per round, so round ``r`` holds the ``r``-th request of every job that has made ``r`` of them, stacked in
@@ -28,7 +28,7 @@ class _AbandonedError(Exception):
 
 
 class LockstepPerception:
-    """``perceive`` and ``act`` of ``agent`` for the jobs of :meth:`run`, answered in batched rounds;
+    """``q_and_aux`` and ``act`` of ``agent`` for the jobs of :meth:`run`, answered in batched rounds;
     called from any other thread they answer at once, one observation at a time."""
 
     def __init__(self, agent: Any) -> None:
@@ -77,11 +77,11 @@ class LockstepPerception:
             raise min(errors, key=lambda e: e[0])[1]
         return results
 
-    def perceive(self, obs: Any) -> tuple[np.ndarray, np.ndarray | None]:
-        """Q(obs, .) and the auxiliary prediction, as ``DQNAgent.perceive``."""
+    def q_and_aux(self, obs: Any) -> tuple[np.ndarray, np.ndarray | None]:
+        """Q(obs, .) and the auxiliary prediction, as ``DQNAgent.q_and_aux``."""
         slot = getattr(self._local, "slot", None)
         if slot is None:
-            return self.agent.perceive(obs)
+            return self.agent.q_and_aux(obs)
         with self._cond:
             if self._failed:
                 raise _AbandonedError
@@ -98,14 +98,14 @@ class LockstepPerception:
         """The greedy action (lockstep decisions are greedy: exploration is the agent's own ``act``)."""
         if not eval_mode:
             raise ValueError("LockstepPerception acts greedily only (eval_mode=True)")
-        return int(np.argmax(self.perceive(obs)[0]))
+        return int(np.argmax(self.q_and_aux(obs)[0]))
 
     def _answer_if_all_waiting(self) -> None:
         """With the lock held: once every running job waits, answer them all in one forward pass."""
         if not self._waiting or len(self._waiting) < self._live:
             return
         slots = sorted(self._waiting)
-        answers = self.agent.perceive_many([self._waiting[s] for s in slots])
+        answers = self.agent.q_and_aux_many([self._waiting[s] for s in slots])
         self._answers.update(zip(slots, answers, strict=True))
         self._waiting.clear()
         self.rounds += 1

@@ -2,9 +2,8 @@
 
 The agent acts in NumPy (dqn/acting.py): batch-1 matrix products, which more threads do not speed up.
 OpenBLAS's own pool would start a thread per core, and its idle threads spin while PyTorch's pool
-runs the update: with two runs on two cores a decision of the grid's ACC took 5 ms instead of 1, and
-one run on two threads (``threads=2``, the default) trained the bench's ACC three times slower, 134 ms
-an act and update against 45 (docs/performance.md, "NumPy's BLAS on one thread").
+runs the update, slowing both the grid's decisions and training at ``threads=2`` (the default;
+docs/notebook/performance.md, "NumPy's BLAS on one thread", has the timings).
 """
 
 from __future__ import annotations

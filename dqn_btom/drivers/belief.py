@@ -140,7 +140,7 @@ class BeliefFilter:
         """Multiply in P(o | s') (given as a log, per grid point) and renormalise. Returns whether the
         change detector flagged a new driver with this observation; ``last_log_ratio`` keeps the
         observation's log predictive ratio, so a recorded run can replay the detector at any threshold
-        (``dqn_btom.pipeline.detector_calibration``)."""
+        (``dqn_btom.pipeline.population.detector_calibration``)."""
         log_likelihood = np.asarray(log_likelihood, np.float64)
         if log_likelihood.shape != self.grid.shape:
             raise ValueError(f"likelihood has shape {log_likelihood.shape}, the grid {self.grid.shape}")

@@ -95,7 +95,7 @@ class DriverModel:
         d = (np.asarray(perceived_gap, np.float64) - np.asarray(theta, np.float64)) / self.config.tolerance
         # one array per action, stacked only at the end: on the observer's (grid x nodes) a sixth of the
         # time of max and sum over a stacked last axis of three, with the same numbers (the same sums in
-        # the same order; checked bit for bit on 20,000 gaps, docs/performance.md)
+        # the same order; checked bit for bit on 20,000 gaps, docs/notebook/performance.md)
         logits = [self.config.rationality * u for u in (np.zeros_like(d), -d - 1.0, d - 1.0)]
         peak = np.maximum(np.maximum(logits[0], logits[1]), logits[2])
         weights = [np.exp(logit - peak) for logit in logits]

@@ -34,7 +34,7 @@ class ACCConfig:
     initial_gap_range: tuple[float, float] | None = None  # None: the lead profile's initial distance
     # with initial_gap_range: the share of episodes that start instead within ``near_set_gap`` s of the
     # set gap, at the lead's speed: steady following at the set gap, where an assistant's ACC drives
-    # nearly all the time (docs/learned_acc.md, "Steady following")
+    # nearly all the time (docs/notebook/learned_acc.md, "Steady following")
     near_set_share: float = 0.0
     near_set_gap: float = 0.3
     # with initial_gap_range: the ego starts this much faster than the lead (m/s, drawn uniformly), as
@@ -42,8 +42,8 @@ class ACCConfig:
     initial_closing_range: tuple[float, float] | None = None
     frame_stack: int = 1
     # the share of frames rendered with the lead's brake lights lit whether or not it brakes, drawn per
-    # frame: an ACC trained behind a lead that never brakes read a lit lead about 1 m (up to 2.6 m)
-    # farther away, just as a braking lead closes in (docs/learned_acc.md, "Brake lights and the braking
+    # frame: an ACC trained behind a lead that never brakes read a lit lead farther away than it was,
+    # just as a braking lead closes in (docs/notebook/learned_acc.md, "Brake lights and the braking
     # onset"); the driving protocols render them as the lead brakes (pipeline/evaluate.py)
     brake_light_share: float = 0.0
     # other lead presets (names or paths): each episode drives behind one drawn uniformly from these and

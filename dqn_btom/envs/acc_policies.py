@@ -12,7 +12,7 @@ from dqn_btom.envs.acc import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig
 
 
-class ClassicalACC:
+class ContinuousClassicalACC:
     """The constant-time-gap controller, continuously (every physics step), on the true state."""
 
     def __init__(self, controller: ConstantTimeGapController | None = None) -> None:
@@ -80,7 +80,7 @@ class ShieldedACC:
 
     def act(self, obs: Mapping[str, Any], time: float | None = None) -> int:
         """The shielded action; ``time`` (the world's clock) tells the shield of a gap in its control."""
-        q_values, aux = self.agent.perceive(obs)
+        q_values, aux = self.agent.q_and_aux(obs)
         distance = float(aux[self._DISTANCE]) * 50.0  # the target is distance / 50 m
         return self.shield.choose(q_values, distance, float(obs["speed"][0]), time)
 
@@ -128,7 +128,7 @@ class LearnedACC:
         self._decider: Any = self.agent
 
     def decide_through(self, perception: Any) -> None:
-        """Take decisions through ``perception`` — an object with the agent's ``perceive`` and greedy
+        """Take decisions through ``perception`` — an object with the agent's ``q_and_aux`` and greedy
         ``act``, e.g. a ``LockstepPerception`` batching many envs' decisions — not the agent alone."""
         self._decider = perception
         if self.shielded is not None:

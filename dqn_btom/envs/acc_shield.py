@@ -1,13 +1,14 @@
 """A safety override for a learned ACC, on what the ACC itself perceives (no true state).
 
 The learned ACC decides once per decision period from one frame, and one frame shows no relative speed;
-trained behind the paper's constant lead it has never seen a lead brake (docs/learned_acc.md). Production
-ACCs carry a separate collision-avoidance layer for this; ours, :class:`PerceivedDistanceShield`, reads
-the distance the ACC's own auxiliary head perceives in each frame (dqn_btom/dqn/networks.py), the ego's
-speed and nothing else, and estimates the lead's speed and braking from how that perceived distance
-changed between decisions. It keeps the learned action whenever that action leaves room to stop behind
-the lead, and otherwise takes the action the Q-network ranks highest among those that do (the shield of
-shielded reinforcement learning, Alshiekh et al. 2018), or the hardest brake.
+trained behind the paper's constant lead it has never seen a lead brake (docs/notebook/learned_acc.md).
+Production ACCs carry a separate collision-avoidance layer for this; ours,
+:class:`PerceivedDistanceShield`, reads the distance the ACC's own auxiliary head perceives in each frame
+(dqn_btom/dqn/networks.py), the ego's speed and nothing else, and estimates the lead's speed and braking
+from how that perceived distance changed between decisions. It keeps the learned action whenever that
+action leaves room to stop behind the lead, and otherwise takes the action the Q-network ranks highest
+among those that do (the shield of shielded reinforcement learning, Alshiekh et al. 2018), or the hardest
+brake.
 """
 
 from __future__ import annotations
@@ -33,8 +34,8 @@ class ShieldConfig:
     the driver to resume). The lead's braking is read as the drop between its mean speeds over the last
     two periods: the braking itself while it goes on, half of it where the lead began to brake at the
     last decision; the shield assumes ``onset`` times it (1.5: 2, that worst case, held the ACC back at
-    short gaps in the wet perception's noise; docs/learned_acc.md), and, once that exceeds ``lead_brake``,
-    no less while the lead's speed still falls, nor after one rise that leaves it more than
+    short gaps in the wet perception's noise; docs/notebook/learned_acc.md), and, once that exceeds
+    ``lead_brake``, no less while the lead's speed still falls, nor after one rise that leaves it more than
     ``lead_brake`` times the period below its speed before the braking (in the wet one misread frame
     reads a lead braking hard as speeding up)."""
 

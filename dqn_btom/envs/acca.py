@@ -33,7 +33,7 @@ from dqn_btom.drivers.belief import BeliefFilter, InversePlanner
 from dqn_btom.drivers.population import DriverPopulation, load_drivers
 from dqn_btom.drivers.takeover import Takeover
 from dqn_btom.envs.acc import ACCEnv
-from dqn_btom.envs.acc_policies import ClassicalACC, LearnedACC
+from dqn_btom.envs.acc_policies import ContinuousClassicalACC, LearnedACC
 from dqn_btom.envs.acca_config import SET_TARGETS, ACCAConfig, shielded_set_gap
 from dqn_btom.world import Zone
 
@@ -74,7 +74,7 @@ class ACCAEnv(gym.Env):
                 config.acc_checkpoint, self.acc_env, (config.gap_floor, config.gap_max), config.acc_shield
             )
             if config.acc_checkpoint
-            else ClassicalACC()
+            else ContinuousClassicalACC()
         )
         cam = config.acc.world.camera
         observation = {
@@ -90,7 +90,9 @@ class ACCAEnv(gym.Env):
                 np.array([0.0, 0.0, 0.0, -top], np.float32), np.full(4, top, np.float32), dtype=np.float32
             )
         self.observation_space = spaces.Dict(observation)
-        self.action_space = spaces.Discrete(3 if config.set_to == "none" or not config.keep_action else 4)
+        # the paper's three suggestions, and SET beside them unless it takes keep's place (or is off)
+        with_set = config.set_to != "none" and config.keep_action
+        self.action_space = spaces.Discrete(SET + 1 if with_set else KEEP + 1)
         self._physics_per_interval = round(config.interval / config.acc.world.dynamics.dt)
         self._frame = np.zeros((cam.height, cam.width, 3), np.uint8)
         self._episodes_with_driver = 0
@@ -157,9 +159,12 @@ class ACCAEnv(gym.Env):
     def step(self, action: int):
         c = self.config
         if not self.action_space.contains(action):
-            names = [f"0 (+{c.gap_step} s)", f"1 (-{c.gap_step} s)", "2 (keep)", f"3 (set to the {c.set_to})"]
-            names[2:] = names[2:] if c.keep_action else [f"2 (set to the {c.set_to})"]
-            raise ValueError(f"action must be {', '.join(names[: self.action_space.n])}, got {action!r}")
+            names = {INCREASE: f"+{c.gap_step} s", DECREASE: f"-{c.gap_step} s", KEEP: "keep"}
+            names[SET] = f"set to the {c.set_to}"
+            if not c.keep_action:
+                names[KEEP] = names.pop(SET)
+            labels = [f"{number} ({what})" for number, what in sorted(names.items())]
+            raise ValueError(f"action must be {', '.join(labels[: self.action_space.n])}, got {action!r}")
         action = SET if action == KEEP and not c.keep_action else int(action)
         target = math.nan
         if action == SET:  # the belief at the end of the last interval: what the observation showed

@@ -79,7 +79,7 @@ class ACCReward:
 
 @dataclass(frozen=True)
 class ACCAReward:
-    """Our reading of eq. (4), by named terms (docs/tasks.md, "Drivers, the belief and the ACCA task").
+    """Our reading of eq. (4), by named terms (docs/guide/tasks.md, "Drivers, the belief and the ACCA task").
 
     r = scale * (-collision [on collision] - disagreement * |tau_set - tau_revealed| [the driver
     drove the ego with the lead in the yellow or green zone] + accepted [no intervention: eq. 4's

@@ -187,7 +187,7 @@ def _hold(
 
 VALIDATION_SET_GAPS = (1.4, 2.5, 3.7, 4.8, 5.6)  # picks best.pt; none of the reported set gaps
 # best.pt must also close in from below the floor: the ACCA's aggressive driver hands back at about
-# 0.9 s, inside the red zone, with the set gap at the 1.2 s floor (docs/learned_acc.md, "Hand-backs")
+# 0.9 s, inside the red zone, with the set gap at the 1.2 s floor (docs/notebook/learned_acc.md, "Hand-backs")
 VALIDATION_HANDBACK = (0.8, 0.0)
 SAFETY_LEADS = ("constant", "follow_leading_vehicle", "hard_braking")
 

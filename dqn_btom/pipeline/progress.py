@@ -19,9 +19,8 @@ FINISHED, REUSED = " finished in ", " reused"  # what a run prints when it ends 
 _SECONDS = re.compile(re.escape(FINISHED) + r"(\d+(?:\.\d+)?) s")  # the run's wall time in that line
 # An env step against an update, in time, by what the run trains. An ACC's step renders and drives 1 s;
 # an assistant's drives ten 1 s decisions of the ACC with the driver watching, and on a learned ACC
-# each decision is also a forward pass. Fitted to three paper grids on AVX2 and AVX-512 EPYCs: an
-# assistant's run on a learned ACC took 0.37-0.42 of an ACC run, on the classical ACC 0.28-0.35
-# (docs/performance.md, "The time-left estimate's first lines").
+# each decision is also a forward pass. The weights are fitted to recorded paper grids' wall times
+# (docs/notebook/performance.md, "The time-left estimate's first lines", has the grids and the fit).
 ENV_STEP_COST = {("acc", False): 0.3, ("acca", False): 0.6, ("acca", True): 1.0}
 OTHER_ENV_STEP_COST = 0.3  # an agent the table does not know (the gym agents)
 

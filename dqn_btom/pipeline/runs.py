@@ -79,6 +79,19 @@ def clear(run_dir: Path) -> None:
             path.unlink()
 
 
+def portable(value: Any, checkout: Path | None = None) -> Any:
+    """The same structure with every path under ``checkout`` (the working directory by default) written
+    relative to it, inside longer strings too: what ``results/`` records reruns from any clone."""
+    root = str((checkout or Path.cwd()).resolve())
+    if isinstance(value, str):
+        return "." if value == root else value.replace(root + "/", "")
+    if isinstance(value, dict):
+        return {k: portable(v, checkout) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [portable(v, checkout) for v in value]
+    return value
+
+
 def finite(value: Any) -> Any:
     """The same structure with NaN and infinities as None: strict JSON (no interval succeeded, say)."""
     if isinstance(value, float):

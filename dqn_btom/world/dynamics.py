@@ -1,4 +1,4 @@
-"""Longitudinal point-mass dynamics of the ego and the lead vehicle (docs/tasks.md)."""
+"""Longitudinal point-mass dynamics of the ego and the lead vehicle (docs/guide/tasks.md)."""
 
 from __future__ import annotations
 

@@ -27,7 +27,7 @@ class Zone(enum.IntEnum):
 class ZoneBounds:
     """Upper bounds (s) of the red, yellow and green zones; anything beyond ``green`` is free driving.
 
-    Defaults are our reading of Figure 3b and Table 1 (docs/tasks.md): red < 1.0 s, yellow 1.0-2.0 s,
+    Defaults are our reading of Figure 3b and Table 1 (docs/guide/tasks.md): red < 1.0 s, yellow 1.0-2.0 s,
     green 2.0-7.0 s, free > 7.0 s.
     """
 

@@ -84,7 +84,7 @@ def test_a_network_with_a_module_the_copy_does_not_know_acts_through_pytorch_ali
     assert acting_copy(a.online) is None
     obs = {k: v[0] for k, v in image_batch(seed=4).obs.items()}
     q_torch = q_of_the_network(a.online, obs)
-    np.testing.assert_allclose(a.perceive(obs)[0], q_torch, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(a.q_and_aux(obs)[0], q_torch, rtol=1e-5, atol=1e-6)
     assert a.act(obs, eval_mode=True) == int(np.argmax(q_torch))
 
 
@@ -117,15 +117,15 @@ def test_acting_follows_every_update_and_every_loaded_checkpoint(policy_ema):
     obs = {k: v[0] for k, v in image_batch(seed=7).obs.items()}
     for seed in range(3):
         expected = q_of_the_network(a.greedy, obs)
-        np.testing.assert_allclose(a.perceive(obs)[0], expected, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(a.q_and_aux(obs)[0], expected, rtol=1e-5, atol=1e-6)
         a.update(image_batch(seed))
     other = make_agent(seed=1, policy_ema=policy_ema)
-    before = a.perceive(obs)[0]
+    before = a.q_and_aux(obs)[0]
     a.load_policy(other.state_dict())  # weights copied in place: the copy must notice
-    after = a.perceive(obs)[0]
+    after = a.q_and_aux(obs)[0]
     assert not np.allclose(after, before)
     np.testing.assert_allclose(after, q_of_the_network(a.greedy, obs), rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(after, other.perceive(obs)[0], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(after, other.q_and_aux(obs)[0], rtol=1e-5, atol=1e-6)
 
 
 def test_exploring_acts_with_the_online_net_as_it_is_after_each_update():
@@ -142,8 +142,8 @@ def test_perceiving_many_in_one_batch_gives_each_observation_what_perceiving_it_
     a = DQNAgent(IMAGES, gym.spaces.Discrete(3), config, 100, seed=2, aux_outputs=2)
     batch = image_batch(seed=3).obs
     singles = [{k: v[i] for k, v in batch.items()} for i in range(5)]
-    for (q, aux), one in zip(a.perceive_many(singles), singles, strict=True):
-        alone_q, alone_aux = a.perceive(one)
+    for (q, aux), one in zip(a.q_and_aux_many(singles), singles, strict=True):
+        alone_q, alone_aux = a.q_and_aux(one)
         np.testing.assert_allclose(q, alone_q, rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(aux, alone_aux, rtol=1e-5, atol=1e-6)
 
@@ -153,11 +153,11 @@ def test_perceiving_many_vectors_without_an_auxiliary_head():
     config = DQNConfig(network=NetworkConfig(backbone="mlp", mlp_layers=(8,)))
     a = DQNAgent(space, gym.spaces.Discrete(2), config, 100, seed=0)
     vectors = [np.full(4, v, np.float32) for v in (-0.5, 0.1, 0.9)]
-    for (q, aux), one in zip(a.perceive_many(vectors), vectors, strict=True):
-        np.testing.assert_allclose(q, a.perceive(one)[0], rtol=1e-5, atol=1e-6)
+    for (q, aux), one in zip(a.q_and_aux_many(vectors), vectors, strict=True):
+        np.testing.assert_allclose(q, a.q_and_aux(one)[0], rtol=1e-5, atol=1e-6)
         assert aux is None
-    ((q, aux),) = a.perceive_many(vectors[:1])  # a batch of one (the last drive still running)
-    np.testing.assert_allclose(q, a.perceive(vectors[0])[0], rtol=1e-5, atol=1e-6)
+    ((q, aux),) = a.q_and_aux_many(vectors[:1])  # a batch of one (the last drive still running)
+    np.testing.assert_allclose(q, a.q_and_aux(vectors[0])[0], rtol=1e-5, atol=1e-6)
 
 
 def test_the_numpy_copy_follows_any_stride_padding_and_pool_of_plain_convolutions():

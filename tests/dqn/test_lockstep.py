@@ -15,17 +15,17 @@ class Doubling:
     def __init__(self) -> None:
         self.batches: list[list[float]] = []
 
-    def perceive(self, obs):
+    def q_and_aux(self, obs):
         return np.array([2.0 * obs, -obs]), None
 
-    def perceive_many(self, observations):
+    def q_and_aux_many(self, observations):
         self.batches.append(list(observations))
-        return [self.perceive(o) for o in observations]
+        return [self.q_and_aux(o) for o in observations]
 
 
 def asking(lockstep, job, count):
     """A job that asks ``count`` times, observation job*100 + k, and returns what it was told."""
-    return lambda: [float(lockstep.perceive(job * 100.0 + k)[0][0]) for k in range(count)]
+    return lambda: [float(lockstep.q_and_aux(job * 100.0 + k)[0][0]) for k in range(count)]
 
 
 def test_every_running_job_shares_each_round_in_job_order_and_gets_its_own_answer():
@@ -49,7 +49,7 @@ def test_the_rounds_do_not_depend_on_how_long_a_job_works_between_requests():
             out = []
             for k in range(3):
                 threading.Event().wait(0.002 * job)  # the later jobs take longer between requests
-                out.append(lockstep.perceive(job * 100.0 + k)[0][0])
+                out.append(lockstep.q_and_aux(job * 100.0 + k)[0][0])
             return out
 
         return work
@@ -63,16 +63,16 @@ def test_a_failing_job_stops_the_others_and_its_error_is_raised():
     lockstep = LockstepPerception(agent)
 
     def failing():
-        lockstep.perceive(1.0)
+        lockstep.q_and_aux(1.0)
         threading.Event().wait(0.05)  # the others are waiting for the next round when it breaks
         raise RuntimeError("the drive broke")
 
     def slow():  # between two requests when the drive breaks: the round cannot close yet
         while True:
-            lockstep.perceive(3.0)
+            lockstep.q_and_aux(3.0)
             threading.Event().wait(0.1)
 
-    endless = lambda: [lockstep.perceive(2.0) for _ in iter(int, 1)]  # noqa: E731 - never ends alone
+    endless = lambda: [lockstep.q_and_aux(2.0) for _ in iter(int, 1)]  # noqa: E731 - never ends alone
     with pytest.raises(RuntimeError, match="the drive broke"):
         lockstep.run([endless, failing, slow])
     assert lockstep.run([asking(lockstep, 0, 2)]) == [[0.0, 2.0]]  # usable again afterwards

@@ -8,7 +8,7 @@ import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, Trainer, checkpoint, train
-from dqn_btom.pipeline.figures import scalars
+from dqn_btom.pipeline.paper.figures import scalars
 
 from . import chain
 

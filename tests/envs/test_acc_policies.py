@@ -23,7 +23,7 @@ class PerfectPerception:
         self.env: ACCEnv | None = None
         self.calls = 0
 
-    def perceive(self, obs):
+    def q_and_aux(self, obs):
         self.calls += 1
         aux = np.zeros(self.aux_outputs, np.float32)
         aux[ACCEnv.AUX_TARGETS.index("distance_50m")] = self.env.world.distance / 50.0

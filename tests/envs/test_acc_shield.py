@@ -164,7 +164,7 @@ def test_a_lead_seen_braking_hard_is_still_assumed_braking_when_the_next_frame_r
     # steady at 18.6 m and 10 m/s, then the lead brakes at 3 m/s^2: the next frame reads 15.2 m, and
     # after the ego's hardest brake 13.6 m, a frame read 0.4 m far and the one before 1.3 m short, so
     # the lead's speed seems to rise (the wet collision behind follow_leading_vehicle traced on an
-    # AVX-512 machine, docs/learned_acc.md: the shield had let the ACC accelerate there)
+    # AVX-512 machine, docs/notebook/learned_acc.md: the shield had let the ACC accelerate there)
     frames = [(18.6, 10.0)] * 3 + [(15.2, 10.0), (13.6, 6.5)]
     chosen = chosen_through(2.0, frames)
     assert chosen[:3] == [2.0] * 3 and chosen[3] < 0 and chosen[4] < 0

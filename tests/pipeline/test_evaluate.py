@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from dqn_btom.controllers import ClassicalACCPolicy
+from dqn_btom.controllers import DiscreteClassicalACC
 from dqn_btom.envs import ACCAEnv, ACCConfig
 from dqn_btom.envs.acca import DECREASE
 from dqn_btom.pipeline.evaluate import (
@@ -48,9 +48,9 @@ def test_an_acca_evaluation_is_one_continuing_run():
 
 
 # ------------------------------------------------------------------------------ the learned ACC's protocols
-def classical() -> tuple[ACCConfig, ClassicalACCPolicy]:
+def classical() -> tuple[ACCConfig, DiscreteClassicalACC]:
     config = ACCConfig(initial_gap_range=(1.2, 7.0))
-    return config, ClassicalACCPolicy(config.accelerations, period=config.decision_period)
+    return config, DiscreteClassicalACC(config.accelerations, period=config.decision_period)
 
 
 def test_set_gap_tracking_tells_a_controller_that_holds_the_gap_from_one_that_holds_its_speed():

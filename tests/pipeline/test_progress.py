@@ -2,15 +2,15 @@ from pathlib import Path
 
 import pytest
 
-from dqn_btom.pipeline.grid import Grid
+from dqn_btom.pipeline.paper.grid import Grid
+from dqn_btom.pipeline.paper.reproduce import headline, train_commands
 from dqn_btom.pipeline.progress import ENV_STEP_COST, GridProgress, Stage, is_run_end, stage_of
-from dqn_btom.pipeline.reproduce import headline, train_commands
 
-EXPERIMENTS = Path(__file__).resolve().parents[2] / "experiments"
+GRIDS = Path(__file__).resolve().parents[2] / "grids"
 
 
 def test_each_sweep_of_the_paper_grid_counts_its_runs_and_their_updates():
-    grid = Grid.load(EXPERIMENTS / "paper.yaml")
+    grid = Grid.load(GRIDS / "paper.yaml")
     stages = [stage_of(args) for args in train_commands(grid, Path("/tmp/runs"), force=False)]
     assert [s.runs for s in stages] == [6, 12, 12, 12]  # ACCs; ACCAs per weather; on the classical ACC
     # the ACC: 9,000 env steps, learning from step 400, an update every second step

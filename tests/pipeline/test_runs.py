@@ -64,3 +64,18 @@ def test_clear_removes_only_a_runs_own_outputs(tmp_path):
 def test_finite_turns_undefined_numbers_into_null_at_any_depth():
     value = {"a": math.nan, "b": [1.0, math.inf, {"c": -math.inf}], "d": "x", "e": 2}
     assert runs.finite(value) == {"a": None, "b": [1.0, None, {"c": None}], "d": "x", "e": 2}
+
+
+def test_portable_writes_paths_under_the_checkout_relative_to_it_and_leaves_others(tmp_path):
+    checkout = tmp_path / "clone"
+    record = {
+        "runs": str(checkout),
+        "commands": [f"dqn-btom-train hydra.sweep.dir={checkout}/runs/acc 'x={checkout}/runs/a/best.pt'"],
+        "elsewhere": ["/data/runs", 3, None],
+    }
+    assert runs.portable(record, checkout) == {
+        "runs": ".",
+        "commands": ["dqn-btom-train hydra.sweep.dir=runs/acc 'x=runs/a/best.pt'"],
+        "elsewhere": ["/data/runs", 3, None],
+    }
+    assert runs.portable(f"{checkout}2/x", checkout) == f"{checkout}2/x"  # a sibling is not inside it

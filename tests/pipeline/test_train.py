@@ -13,7 +13,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from dqn_btom.dqn import checkpoint
 from dqn_btom.drivers import load_driver
 from dqn_btom.pipeline.cli import task_overrides
-from dqn_btom.pipeline.figures import scalars
+from dqn_btom.pipeline.paper.figures import scalars
 
 QUICK = ["experiment=quick", "progress=false", "threads=1"]
 

@@ -1,6 +1,6 @@
 # The ACC assistant: suggest +0.2 s / -0.2 s / keep to suit the driver (eq. 4).
 # acc_checkpoint: a trained ACC's checkpoint; null drives with the classical ACC.
-# Why these learner settings: docs/deviations.md.
+# Why these learner settings: docs/reference/deviations.md.
 defaults:
   - /agent_schema/acca@_here_  # its keys typed by dqn_btom/pipeline/schema.py
   - _self_

@@ -1,0 +1,89 @@
+"""A reproduction grid (one YAML file in ``grids/``) and where its runs live: the layout that
+:mod:`dqn_btom.pipeline.paper.reproduce` writes and :mod:`dqn_btom.pipeline.paper.report` reads."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from dqn_btom import presets
+
+USE_BELIEF = (False, True)  # the paper's pixels-only assistant, and ours with the belief
+ACCS = ("learned", "classical")  # the ACC that drives in the ACCA: the grid's trained one, or the controller
+
+
+@dataclass(frozen=True)
+class Grid:
+    """What ``make reproduce`` runs: one YAML file in ``grids/``."""
+
+    name: str
+    experiment: str
+    seeds: tuple[int, ...]
+    weathers: tuple[str, ...]
+    drivers: tuple[str, ...]
+    overrides: tuple[str, ...] = ()  # every run
+    acc: tuple[str, ...] = ()  # ACC runs only
+    acca: tuple[str, ...] = ()  # ACCA runs (and the baselines' envs) only
+    jobs: int = 2
+    threads: int = 1
+    classical_acc: bool = True  # also: the assistant with the belief on the classical ACC (beyond the paper)
+
+    def __post_init__(self) -> None:
+        for key in ("seeds", "weathers", "drivers"):
+            if not getattr(self, key):
+                raise ValueError(f"grid.{key} must not be empty")
+        if self.jobs < 1 or self.threads < 1:
+            raise ValueError("grid.jobs and grid.threads must be >= 1")
+
+    @classmethod
+    def load(cls, path: str | Path) -> Grid:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"grid file {path} not found (the paper's is grids/paper.yaml)")
+        data = yaml.safe_load(path.read_text()) or {}
+        data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return presets.build(cls, data, "grid")
+
+
+# Run-folder names; the sweeps fill the same templates with Hydra interpolations, so they cannot drift.
+ACC_RUN = "{weather}-seed{seed}"
+ACCA_RUN = "{driver}-{weather}-belief_{use_belief}{acc}-seed{seed}"
+IN_SWEEP = {
+    "weather": "${hydra:runtime.choices.weather}",
+    "driver": "${hydra:runtime.choices.driver}",
+    "use_belief": "${agent.use_belief}",
+    "seed": "${seed}",
+}
+
+
+def acc_suffix(acc: str) -> str:
+    return "-classical" if acc == "classical" else ""
+
+
+def acc_dir(root: Path, weather: Any, seed: Any) -> Path:
+    return root / "acc" / ACC_RUN.format(weather=weather, seed=seed)
+
+
+def acca_dir(
+    root: Path, driver: str, weather: str, use_belief: bool, seed: int, acc: str = "learned"
+) -> Path:
+    name = ACCA_RUN.format(
+        driver=driver, weather=weather, use_belief=use_belief, acc=acc_suffix(acc), seed=seed
+    )
+    return root / "acca" / name
+
+
+def baselines_path(root: Path, driver: str, weather: str, seed: int, acc: str = "learned") -> Path:
+    return root / "baselines" / f"{driver}-{weather}{acc_suffix(acc)}-seed{seed}.json"
+
+
+def ceiling_path(root: Path, weather: str) -> Path:
+    """The true-state classical controller on the learned ACC's actions, through the ACC's evaluation."""
+    return root / "baselines" / f"acc-classical-{weather}.json"
+
+
+def accs(grid: Grid) -> tuple[str, ...]:
+    return ACCS if grid.classical_acc else ACCS[:1]

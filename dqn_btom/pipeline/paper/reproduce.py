@@ -1,0 +1,283 @@
+"""``dqn-btom-reproduce``: the paper's grid from scratch — train, evaluate, report (``make reproduce``).
+
+Stages, each a plain command a user could type:
+
+1. ``dqn-btom-train -m agent=acc``: the ACC in every weather and seed (Hydra's joblib launcher runs
+   ``jobs`` runs at a time);
+2. ``dqn-btom-train -m agent=acca``, once per weather: both drivers, pixels only and pixels + belief, each
+   on the trained ACC of its weather and seed; then (``classical_acc``) pixels + belief on the classical
+   ACC, which holds any set gap: what the assistant learns where the ACC can follow it;
+3. the baseline assistants (fixed gap, oracle, belief-greedy) on the same envs, evaluated exactly as the
+   DQN runs are (same episodes, same seeds), and the ACC's control ceiling (the true-state classical
+   controller on the ACC's own actions) through the ACC's evaluation;
+4. :mod:`dqn_btom.pipeline.paper.report`: figures, tables and ``summary.json`` in the results folder.
+
+Run folders are ``<runs>/<grid>/acc/<weather>-seed<k>`` and
+``<runs>/<grid>/acca/<driver>-<weather>-belief_<True|False>[-classical]-seed<k>``. Every run is started with
+``reuse=true``: a finished run of the same resolved config is kept, an interrupted one resumes; ``--force``
+retrains everything.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from joblib import Parallel, delayed
+
+from dqn_btom.controllers import BASELINES, DiscreteClassicalACC, baseline_assistants
+from dqn_btom.envs.acca import ACCAEnv
+from dqn_btom.envs.acca_config import baseline_env_config
+from dqn_btom.pipeline import config as builder
+from dqn_btom.pipeline import machine, runs
+from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy
+from dqn_btom.pipeline.paper.grid import (
+    ACC_RUN,
+    ACCA_RUN,
+    IN_SWEEP,
+    USE_BELIEF,
+    Grid,
+    acc_dir,
+    acc_suffix,
+    accs,
+    baselines_path,
+    ceiling_path,
+)
+from dqn_btom.pipeline.progress import GridProgress, is_run_end, stage_of
+from dqn_btom.pipeline.tasks import acc_driving
+
+
+def _csv(values: Sequence[Any]) -> str:
+    return ",".join(str(v) for v in values)
+
+
+def train_commands(grid: Grid, root: Path, force: bool) -> list[list[str]]:
+    """The training sweeps, as ``dqn-btom-train`` argument lists: the ACC, then the ACCA per weather on
+    that weather's ACCs, then (``classical_acc``) the ACCA with the belief on the classical ACC."""
+    common = [
+        f"experiment={grid.experiment}",
+        f"threads={grid.threads}",
+        "progress=false",
+        f"reuse={str(not force).lower()}",
+        "hydra/launcher=local",
+        f"hydra.launcher.n_jobs={grid.jobs}",
+        *grid.overrides,
+    ]
+    acc_subdir = ACC_RUN.format(**IN_SWEEP)
+    commands = [
+        ["-m", "agent=acc", f"weather={_csv(grid.weathers)}", f"seed={_csv(grid.seeds)}"]
+        + [f"hydra.sweep.dir={root / 'acc'}", f"hydra.sweep.subdir={acc_subdir}", *common, *grid.acc]
+    ]
+
+    def acca(weathers: Sequence[str], use_belief: Sequence[bool], acc: str) -> list[str]:
+        checkpoint = "null"
+        if acc == "learned":  # the ACC of this weather and of the run's own seed
+            checkpoint = str(acc_dir(root, weathers[0], "${seed}") / "checkpoints" / "best.pt")
+        subdir = ACCA_RUN.format(**IN_SWEEP, acc=acc_suffix(acc))
+        return [
+            "-m",
+            "agent=acca",
+            f"weather={_csv(weathers)}",
+            f"driver={_csv(grid.drivers)}",
+            f"agent.use_belief={_csv(str(b).lower() for b in use_belief)}",
+            f"seed={_csv(grid.seeds)}",
+            f"agent.acc_checkpoint={checkpoint}",
+            f"hydra.sweep.dir={root / 'acca'}",
+            f"hydra.sweep.subdir={subdir}",
+            *common,
+            *grid.acca,
+        ]
+
+    commands += [acca([weather], USE_BELIEF, "learned") for weather in grid.weathers]
+    if grid.classical_acc:
+        commands.append(acca(grid.weathers, (True,), "classical"))
+    return commands
+
+
+# ------------------------------------------------------------------------------ baselines
+def _baseline_overrides(grid: Grid, root: Path, driver: str, weather: str, seed: int, acc: str) -> list[str]:
+    checkpoint = acc_dir(root, weather, seed) / "checkpoints" / "best.pt" if acc == "learned" else "null"
+    return [
+        "agent=acca",
+        f"experiment={grid.experiment}",
+        f"weather={weather}",
+        f"driver={driver}",
+        f"seed={seed}",
+        "agent.use_belief=true",  # the belief-greedy assistant reads the belief; the others ignore it
+        f"agent.acc_checkpoint={checkpoint}",
+        *grid.overrides,
+        *grid.acca,
+    ]
+
+
+def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[str, Any]:
+    """Fixed gap, oracle and belief-greedy on one ACCA env, evaluated as the DQN runs are; cached by key."""
+    from dqn_btom.dqn.threads import use_threads
+
+    use_threads(threads)
+    cfg, plan = builder.compose_plan(overrides)
+    config = builder.resolved(cfg)
+    key = runs.run_key({**config, "baselines": BASELINES}, runs.inputs_of(config))
+    if out.is_file() and json.loads(out.read_text()).get("key") == key:
+        return json.loads(out.read_text())
+    c = plan.env_config
+    record: dict[str, Any] = {"key": key, "overrides": overrides}
+    episodes, seed = cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics
+    for name, policy in baseline_assistants(c.gap_floor, c.gap_max, c.gap_step).items():
+        record[name] = evaluate_policy(ACCAEnv(baseline_env_config(c)), policy.act, episodes, seed)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(runs.finite(record), indent=2))
+    return record
+
+
+def evaluate_control_ceiling(grid: Grid, weather: str, out: Path) -> dict[str, Any]:
+    """What the ACC's action set allows: the true-state ``DiscreteClassicalACC`` on the same ten actions
+    and 1 s holds, evaluated exactly as the learned ACC is (set-gap steps, braking leads)."""
+    cfg, plan = builder.compose_plan(
+        ["agent=acc", f"experiment={grid.experiment}", f"weather={weather}", *grid.overrides, *grid.acc]
+    )
+    config = plan.env_config
+    policy = DiscreteClassicalACC(config.accelerations, period=config.decision_period)
+    record = acc_driving(config, policy.act, cfg.experiment.eval_episodes, grid.seeds[0] + SEEDS.metrics)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(runs.finite(record), indent=2))
+    return record
+
+
+# ------------------------------------------------------------------------------ the pipeline
+def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -> dict[str, Any]:
+    from dqn_btom.pipeline.paper import report
+
+    root = (runs_root / grid.name).resolve()
+    started = time.perf_counter()
+    commands = []
+    sweeps = train_commands(grid, root, force)
+    progress = GridProgress([stage_of(args) for args in sweeps], jobs=grid.jobs)
+    print(f"{progress.total} runs in {len(sweeps)} sweeps, {grid.jobs} at a time", flush=True)
+    for index, args in enumerate(sweeps):
+        commands.append("dqn-btom-train " + shlex.join(args))
+        print(f"\n$ {commands[-1]}", flush=True)
+        _run_sweep(args, lambda line, i=index: progress.run_ended(i, line))
+    jobs = [
+        (_baseline_overrides(grid, root, d, w, s, acc), baselines_path(root, d, w, s, acc))
+        for acc in accs(grid)
+        for d in grid.drivers
+        for w in grid.weathers
+        for s in grid.seeds
+    ]
+    print(f"\nbaselines: {', '.join(BASELINES)} on {len(jobs)} envs", flush=True)
+    if force:
+        for _, out in jobs:
+            out.unlink(missing_ok=True)
+    Parallel(n_jobs=grid.jobs)(delayed(evaluate_baselines)(o, out, grid.threads) for o, out in jobs)
+    for weather in grid.weathers:
+        evaluate_control_ceiling(grid, weather, ceiling_path(root, weather))
+    wall = time.perf_counter() - started
+    meta = {
+        "grid": asdict(grid),
+        "runs": str(root),
+        "commands": commands,
+        "wall_time_s": wall,
+        "force": force,
+        "machine": machine.describe(),
+        "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    summary = report.write(grid, root, results, meta)
+    _update_readme(summary, results)
+    print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min); Table 1, clear weather:")
+    print("\n".join(headline(summary)), flush=True)
+    return summary
+
+
+def _run_sweep(args: Sequence[str], on_run_end: Callable[[str], str]) -> None:
+    """Run one ``dqn-btom-train -m`` sweep, passing its output through; after each line a run prints
+    as it ends, the overall progress line. Raises CalledProcessError if the sweep fails."""
+    command = [sys.executable, "-m", "dqn_btom.pipeline.train", *args]
+    with subprocess.Popen(command, stdout=subprocess.PIPE, text=True, bufsize=1) as child:
+        for line in child.stdout:
+            print(line, end="", flush=True)
+            if is_run_end(line):
+                print(on_run_end(line), flush=True)
+    if child.returncode:
+        raise subprocess.CalledProcessError(child.returncode, command)
+
+
+def run_sweeps_side_by_side(sweeps: Sequence[Sequence[str]], progress: GridProgress) -> None:
+    """Run the sweeps at once, each through :func:`_run_sweep` in a thread; the first failure is
+    raised once all have stopped."""
+    errors: list[BaseException] = []
+
+    def one(stage: int, args: Sequence[str]) -> None:
+        try:
+            _run_sweep(args, lambda line: progress.run_ended(stage, line))
+        except subprocess.CalledProcessError as error:
+            errors.append(error)
+
+    threads = [threading.Thread(target=one, args=(i, a)) for i, a in enumerate(sweeps)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    if errors:
+        raise errors[0]
+
+
+def headline(summary: dict[str, Any]) -> list[str]:
+    """Table 1's clear-weather success rates beside the paper's, one line per driver and assistant."""
+    rows = [r for r in summary.get("table1", []) if r["weather"] == "clear_noon"]
+    paper = {r["driver"]: r["success_rate"] for r in rows if r["source"] == "paper"}
+    return [
+        f"  {r['driver']}, {r['source'].removeprefix('ours: ')}: {r['success_rate']:.0%} success"
+        f" (paper {paper[r['driver']]:.0%})"
+        for r in rows
+        if r["source"] != "paper" and r["driver"] in paper
+    ]
+
+
+def _update_readme(summary: dict[str, Any], results: Path) -> None:
+    """The project's own results (``results/``) also rewrite the README's results block."""
+    from dqn_btom.pipeline.paper import page
+
+    if results.resolve() == Path("results").resolve():
+        page.update_readme(summary, Path("README.md"))
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="dqn-btom-reproduce", description=__doc__.splitlines()[0])
+    parser.add_argument("--grid", default="grids/paper.yaml", help="the grid YAML file")
+    parser.add_argument("--runs", default="runs/reproduce", help="where the run folders go")
+    parser.add_argument("--results", default="results", help="where figures, tables and summary go")
+    parser.add_argument("--force", action="store_true", help="retrain every run")
+    parser.add_argument("--report-only", action="store_true", help="only rewrite the results folder")
+    args = parser.parse_args(argv)
+    try:
+        grid = Grid.load(args.grid)
+    except (ValueError, TypeError) as error:
+        parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
+    if args.report_only:
+        from dqn_btom.pipeline.paper import report
+
+        root = (Path(args.runs) / grid.name).resolve()
+        try:
+            summary = report.write(grid, root, Path(args.results), {"grid": asdict(grid), "runs": str(root)})
+            _update_readme(summary, Path(args.results))
+        except FileNotFoundError as error:
+            parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
+        return
+    try:
+        reproduce(grid, Path(args.runs), Path(args.results), force=args.force)
+    except subprocess.CalledProcessError as error:
+        parser.exit(1, f"dqn-btom-reproduce: a stage failed (exit {error.returncode}); rerun to resume\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,163 @@
+"""The learned ACC's part of the results: how it holds stepped set gaps (``acc_tracking.png`` and its
+table) beside the true-state classical controller on the same actions, its collisions behind braking
+leads, and the targets they are held to. Reads only what the runs and the baseline stage wrote.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from dqn_btom.pipeline.paper.grid import Grid
+
+# The issue's bounds on the mean |held - set| after a 1 s step: tight up to 4.4 s, looser at 5.1 and 6 s,
+# where even the true-state classical controller on these actions is 0.4 s off.
+TRACKING_BOUND_NEAR, TRACKING_BOUND_FAR, FAR_FROM = 0.3, 0.45, 5.0
+DRIVER_TOLERANCE = 0.6  # s: the paper presets' tolerance, drawn as the band drivers accept
+
+
+def _number(value: float | None) -> float:
+    """A value read back from JSON: null (a drive cut short by a collision) is NaN."""
+    return math.nan if value is None else float(value)
+
+
+def tracking_bound(set_gap: float) -> float:
+    return TRACKING_BOUND_FAR if set_gap > FAR_FROM else TRACKING_BOUND_NEAR
+
+
+def tracking_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per weather and set gap: the learned ACC's held gap and error (mean ± std over seeds), the
+    classical controller's, and the bound."""
+    rows = []
+    for weather in grid.weathers:
+        per_seed = [data["acc"][weather][s]["tracking"]["rows"] for s in grid.seeds]
+        for i, ceiling in enumerate(ceilings[weather]["tracking"]["rows"]):
+            held = [_number(seed_rows[i]["held"]) for seed_rows in per_seed]
+            error = [_number(seed_rows[i]["error"]) for seed_rows in per_seed]
+            goal = ceiling["set_gap"]
+            rows.append(
+                {
+                    "weather": weather,
+                    "set_gap": goal,
+                    "held": float(np.mean(held)),
+                    "held_std": float(np.std(held)),
+                    "error": float(np.mean(error)),
+                    "error_std": float(np.std(error)),
+                    "error_per_seed": error,
+                    "collisions": sum(seed_rows[i]["collision"] for seed_rows in per_seed),
+                    "classical_held": _number(ceiling["held"]),
+                    "classical_error": _number(ceiling["error"]),
+                    "bound": tracking_bound(goal),
+                }
+            )
+    return rows
+
+
+def safety_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per weather and lead profile: collisions per episode of the learned ACC as it drives inside the
+    ACCA — through its safety shield where the run measured one — and of the DQN alone (each seed), and
+    the classical controller's."""
+    rows = []
+    for weather in grid.weathers:
+        for lead, ceiling in ceilings[weather]["lead_safety"].items():
+            runs = [data["acc"][weather][s] for s in grid.seeds]
+            alone = [run["lead_safety"][lead]["collision_rate"] for run in runs]
+            deployed = [
+                run.get("lead_safety_shielded", run["lead_safety"])[lead]["collision_rate"] for run in runs
+            ]
+            rows.append(
+                {
+                    "weather": weather,
+                    "lead": lead,
+                    "collision_rate_per_seed": deployed,
+                    "dqn_alone_collision_rate_per_seed": alone,
+                    "classical_collision_rate": ceiling["collision_rate"],
+                }
+            )
+    return rows
+
+
+def _met(row: dict[str, Any]) -> bool:
+    return row["error"] <= row["bound"] and row["collisions"] == 0  # False for NaN too
+
+
+def acc_targets(tracking: list[dict[str, Any]], safety: list[dict[str, Any]]) -> dict[str, Any]:
+    return {
+        "acc_tracking_error": {f"{r['weather']}/{r['set_gap']:g}": r["error"] for r in tracking},
+        "acc_tracking_met": all(_met(r) for r in tracking),
+        "acc_lead_collision_rate_per_seed": {
+            f"{r['weather']}/{r['lead']}": r["collision_rate_per_seed"] for r in safety
+        },
+        "acc_lead_collision_rate_per_seed_dqn_alone": {
+            f"{r['weather']}/{r['lead']}": r["dqn_alone_collision_rate_per_seed"] for r in safety
+        },
+        "acc_no_collision_behind_any_lead": all(c == 0 for r in safety for c in r["collision_rate_per_seed"]),
+    }
+
+
+def figure_tracking(grid: Grid, rows: list[dict[str, Any]], path: Path) -> None:
+    """Held gap against set gap per weather: y = x, the drivers' ±0.6 s band, each seed, the classical."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(grid.weathers), figsize=(5.5 * len(grid.weathers), 4.6), squeeze=False)
+    for ax, weather in zip(axes[0], grid.weathers, strict=True):
+        mine = [r for r in rows if r["weather"] == weather]
+        goals = np.array([r["set_gap"] for r in mine])
+        line = np.linspace(1.0, 7.0, 2)
+        ax.plot(line, line, color="0.3", linewidth=0.8, label="held = set")
+        ax.fill_between(line, line - DRIVER_TOLERANCE, line + DRIVER_TOLERANCE, color="0.85",
+                        label=f"±{DRIVER_TOLERANCE} s (a driver's tolerance)")  # fmt: skip
+        seeds = f"learned ACC, mean ± std of seeds {list(grid.seeds)}"
+        ax.errorbar(goals, [r["held"] for r in mine], yerr=[r["held_std"] for r in mine], fmt="o",
+                    color="C0", capsize=3, label=seeds)  # fmt: skip
+        classical = [r["classical_held"] for r in mine]
+        ax.plot(goals, classical, "s", color="C1", markersize=5, label="classical, true state, same actions")
+        ax.set(xlabel="set gap (s)", ylabel="held gap, 20–40 s after a 1 s step (s)", xlim=(0.8, 7.0),
+               ylim=(0.5, 7.5), title=weather.replace("_", " "))  # fmt: skip
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    fig.suptitle("The learned ACC holds the gap it is set to (behind the paper's lead)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def markdown(tracking: list[dict[str, Any]], safety: list[dict[str, Any]]) -> list[str]:
+    """The two tables of ``acc_tracking.md``."""
+
+    def num(value: float) -> str:
+        return f"{value:.2f}" if math.isfinite(value) else "—"
+
+    lines = [
+        "| weather | set gap (s) | held (s) | mean abs error (s) | per seed | bound "
+        "| classical held / error |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in tracking:
+        ok = "✓" if _met(r) else "✗"
+        lines.append(
+            f"| {r['weather']} | {r['set_gap']:g} | {num(r['held'])} ± {num(r['held_std'])} | "
+            f"{num(r['error'])} {ok} | {' / '.join(num(e) for e in r['error_per_seed'])} | "
+            f"≤ {r['bound']:g} | {num(r['classical_held'])} / {num(r['classical_error'])} |"
+        )
+    lines += [
+        "",
+        "| weather | lead | learned ACC + shield: collisions / episode, per seed | DQN alone | classical |",
+        "|---|---|---|---|---|",
+    ]
+    for r in safety:
+        deployed, alone = (
+            " / ".join(f"{c:.0%}" for c in r[k])
+            for k in ("collision_rate_per_seed", "dqn_alone_collision_rate_per_seed")
+        )
+        lines.append(
+            f"| {r['weather']} | {r['lead']} | {deployed} | {alone} | {r['classical_collision_rate']:.0%} |"
+        )
+    return lines

@@ -1,0 +1,144 @@
+"""``dqn-btom-population``: one assistant for every driver (``make reproduce-population``).
+
+1. ``dqn-btom-train -m agent=acca driver=population``: one ACCA (DQN, pixels + belief) per weather and
+   seed, trained on drivers drawn from the population's training pool (a new driver every
+   ``acca.episodes_per_driver`` episodes);
+2. every held-out driver (none met in training) driven by that assistant, the oracle, belief-greedy and
+   production ACCs' fixed steps; then unannounced changes of driver, with the plain filter, hazard-rate
+   forgetting and the change detector (:mod:`dqn_btom.pipeline.population.cell`);
+3. :mod:`dqn_btom.pipeline.population.report`: the table, two figures and ``summary.json``.
+
+The ACC in the car is the paper grid's learned pixel ACC of the run's weather and seed (``acc``; that
+grid's ACC stage runs first and reuses what ``make reproduce`` trained), or, with ``acc: classical``,
+the constant-time-gap controller. With a learned ACC the held-out drives of one assistant run side by
+side and the ACC's decisions are batched across them (``evaluate.drive_many``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import subprocess
+import time
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from dqn_btom.pipeline import machine
+from dqn_btom.pipeline.cli import one_line
+from dqn_btom.pipeline.paper import reproduce
+from dqn_btom.pipeline.population.cell import RUN, evaluate_cells
+from dqn_btom.pipeline.population.grid import PopulationGrid, load_checked
+from dqn_btom.pipeline.progress import GridProgress, stage_of
+
+
+def train_commands(grid: PopulationGrid, runs_root: Path, force: bool) -> list[list[str]]:
+    """The training sweeps, as ``dqn-btom-train`` arguments: one per weather (a learned ACC's checkpoint
+    is the weather's own, which a sweep over weathers cannot name), run side by side with a share of the
+    jobs each. The ACC stage of the ``acc`` grid, if any, comes before them (always ``reuse=true``: it
+    is that grid's, retrained by its own ``--force``)."""
+    root = (runs_root / grid.name).resolve()
+    jobs = max(1, grid.jobs // len(grid.weathers))
+    commands = []
+    for weather in grid.weathers:
+        base = [o for o in grid.run_overrides(weather, "${seed}", runs_root) if not o.startswith("seed=")]
+        commands.append(
+            [
+                "-m",
+                *base,
+                f"seed={','.join(str(s) for s in grid.seeds)}",
+                f"threads={grid.threads}",
+                "progress=false",
+                f"reuse={str(not force).lower()}",
+                "hydra/launcher=local",
+                f"hydra.launcher.n_jobs={jobs}",
+                f"hydra.sweep.dir={root / 'acca'}",
+                "hydra.sweep.subdir=" + RUN.format(weather=weather, seed="${seed}"),
+            ]
+        )
+    return commands
+
+
+def acc_command(grid: PopulationGrid, runs_root: Path) -> list[str] | None:
+    """The ``acc`` grid's ACC sweep (None for the classical ACC)."""
+    acc_grid = grid.acc_grid
+    if acc_grid is None:
+        return None
+    return reproduce.train_commands(acc_grid, (runs_root / acc_grid.name).resolve(), force=False)[0]
+
+
+# ------------------------------------------------------------------------------ the pipeline
+def reproduce_population(grid: PopulationGrid, runs_root: Path, results: Path, force: bool) -> dict[str, Any]:
+    from dqn_btom.pipeline.population import report
+
+    root = (runs_root / grid.name).resolve()
+    started = time.perf_counter()
+    commands = []
+    acc = acc_command(grid, runs_root)
+    if acc is not None:
+        commands.append("dqn-btom-train " + shlex.join(acc))
+        progress = GridProgress([stage_of(acc)], jobs=grid.acc_grid.jobs)
+        print(f"the ACC ({grid.acc}'s, reused where trained): {progress.total} runs\n$ {commands[-1]}")
+        reproduce._run_sweep(acc, lambda line: progress.run_ended(0, line))
+    sweeps = train_commands(grid, runs_root, force)
+    commands += ["dqn-btom-train " + shlex.join(args) for args in sweeps]
+    progress = GridProgress([stage_of(args) for args in sweeps], jobs=grid.jobs)
+    print(f"\nthe assistants: {progress.total} runs, {grid.jobs} at a time", flush=True)
+    print("\n".join(f"$ {command}" for command in commands[-len(sweeps) :]), flush=True)
+    reproduce.run_sweeps_side_by_side(sweeps, progress)
+    cells = [(w, s) for w in grid.weathers for s in grid.seeds]
+    print(f"\nevaluating {len(cells)} assistants on the held-out drivers, with the baselines", flush=True)
+    results_cells = evaluate_cells(grid, runs_root, cells)
+    wall = time.perf_counter() - started
+    meta = {
+        "grid": asdict(grid),
+        "runs": str(root),
+        "commands": commands,
+        "wall_time_s": wall,
+        "machine": machine.describe(),
+        "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    (root / "cells.json").write_text(json.dumps({"meta": meta, "cells": results_cells}))
+    summary = report.write(meta, results_cells, results)
+    print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min)", flush=True)
+    print("\n".join(report.headline(summary)), flush=True)
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="dqn-btom-population", description=__doc__.splitlines()[0])
+    parser.add_argument("--grid", default="grids/population.yaml", help="the grid YAML file")
+    parser.add_argument("--runs", default="runs/reproduce", help="where the run folders go")
+    parser.add_argument("--results", default="results/population", help="where the table and figures go")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="retrain every assistant (the ACCs are the acc grid's: its own --force retrains them)",
+    )
+    parser.add_argument("--report-only", action="store_true", help="rewrite the results from the last cells")
+    args = parser.parse_args(argv)
+    try:
+        grid, _ = load_checked(args.grid)
+    except (ValueError, TypeError) as error:
+        parser.exit(2, f"dqn-btom-population: error: {one_line(error)}\n")
+    if args.report_only:
+        from dqn_btom.pipeline.population import report
+
+        cells = Path(args.runs) / grid.name / "cells.json"
+        if not cells.is_file():
+            parser.exit(
+                2, f"dqn-btom-population: error: {cells} not found: run without --report-only first\n"
+            )
+        saved = json.loads(cells.read_text())
+        report.write(saved["meta"], saved["cells"], Path(args.results))
+        return
+    try:
+        reproduce_population(grid, Path(args.runs), Path(args.results), force=args.force)
+    except subprocess.CalledProcessError as error:
+        parser.exit(1, f"dqn-btom-population: training failed (exit {error.returncode}); rerun to resume\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,177 @@
+"""The reproduction pipeline: its grid files, the commands it runs, and (slow) the quick grid end to end."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import pytest
+
+from dqn_btom.pipeline.paper.grid import Grid, acc_dir, acca_dir
+from dqn_btom.pipeline.paper.report import LABELS
+from dqn_btom.pipeline.paper.reproduce import evaluate_baselines, main, train_commands
+
+GRIDS = Path(__file__).resolve().parents[3] / "grids"
+
+
+@pytest.mark.parametrize("name", ["paper", "quick"])
+def test_the_shipped_grids_load(name):
+    grid = Grid.load(GRIDS / f"{name}.yaml")
+    assert grid.name == name and grid.experiment == name
+    assert set(grid.weathers) == {"clear_noon", "wet_sunset"} and set(grid.drivers) == {
+        "aggressive",
+        "conservative",
+    }
+
+
+def test_the_paper_grid_is_the_issues_grid():
+    grid = Grid.load(GRIDS / "paper.yaml")
+    assert grid.seeds == (0, 1, 2)
+
+
+def test_the_paper_grids_acc_and_assistant_see_through_one_camera():
+    grid = Grid.load(GRIDS / "paper.yaml")
+    acc = {o.split("camera.")[1] for o in grid.acc if ".world.camera." in o}
+    acca = {o.split("camera.")[1] for o in grid.acca if ".world.camera." in o}
+    assert acc == acca == {"height=36", "width=64", "fov_deg=40"}
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("name: x\nexperiment: paper\nseeds: []\nweathers: [clear_noon]\ndrivers: [aggressive]\n", "seeds"),
+        ("name: x\nexperiment: paper\nseeds: [0]\nweathers: [a]\ndrivers: [b]\njobz: 2\n", "unknown key"),
+        ("name: x\nexperiment: paper\nseeds: [0]\nweathers: [a]\ndrivers: [b]\njobs: 0\n", "jobs"),
+    ],
+)
+def test_a_bad_grid_fails_in_one_line(tmp_path, text, message):
+    path = tmp_path / "grid.yaml"
+    path.write_text(text)
+    with pytest.raises((ValueError, TypeError), match=message):
+        Grid.load(path)
+
+
+def test_a_missing_grid_file_names_the_shipped_one(tmp_path):
+    with pytest.raises(ValueError, match="grids/paper.yaml"):
+        Grid.load(tmp_path / "nope.yaml")
+
+
+def test_the_command_line_rejects_a_bad_grid_before_any_work(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--grid", str(tmp_path / "nope.yaml"), "--runs", str(tmp_path / "runs")])
+    assert exit_info.value.code == 2
+    assert "grid file" in capsys.readouterr().err and not (tmp_path / "runs").exists()
+
+
+def test_report_only_names_the_missing_runs_in_one_line(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--grid", str(GRIDS / "quick.yaml"), "--runs", str(tmp_path), "--report-only"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "metrics.json is missing: run the reproduction" in err and len(err.strip().splitlines()) == 1
+
+
+def test_each_acca_sweep_drives_with_the_acc_of_its_weather_and_seed(tmp_path):
+    grid = Grid(
+        "g", "quick", (0, 1), ("clear_noon", "wet_sunset"), ("aggressive",), overrides=("lead=constant",)
+    )
+    acc, *acca, classical = train_commands(grid, tmp_path, force=False)
+    assert "agent=acc" in acc and "seed=0,1" in acc and "weather=clear_noon,wet_sunset" in acc
+    assert len(acca) == 2 and all("reuse=true" in c and "lead=constant" in c for c in (acc, *acca, classical))
+    assert "agent.acc_checkpoint=null" in classical and "agent.use_belief=true" in classical
+    for weather, command in zip(grid.weathers, acca, strict=True):
+        (checkpoint,) = [a for a in command if a.startswith("agent.acc_checkpoint=")]
+        assert checkpoint.endswith(f"{weather}-seed${{seed}}/checkpoints/best.pt")
+        assert f"weather={weather}" in command and "agent.use_belief=false,true" in command
+    assert "reuse=false" in train_commands(grid, tmp_path, force=True)[0]
+    assert acc_dir(tmp_path, "wet_sunset", 1) == tmp_path / "acc" / "wet_sunset-seed1"
+    assert (
+        acca_dir(tmp_path, "aggressive", "clear_noon", True, 0).name
+        == "aggressive-clear_noon-belief_True-seed0"
+    )
+
+
+def reproduce(cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    command = [
+        sys.executable,
+        "-m",
+        "dqn_btom.pipeline.paper.reproduce",
+        "--grid",
+        str(GRIDS / "quick.yaml"),
+        *args,
+    ]
+    result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return result
+
+
+@pytest.mark.slow(minutes=3.5)
+def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(tmp_path):
+    reproduce(tmp_path, "--runs", "runs", "--results", "results")
+    results = tmp_path / "results"
+    for figure in ("figure4.png", "figure5.png", "braking_trace.png", "acc_tracking.png"):
+        image = cv2.imread(str(results / figure))
+        assert image is not None and image.shape[0] > 200 and image.shape[1] > 400
+    with open(results / "table1.csv") as f:
+        rows = list(csv.DictReader(f))
+    paper = [r for r in rows if r["source"] == "paper"]
+    assert {(r["driver"], r["weather"]) for r in paper} == {
+        ("aggressive", "clear_noon"),
+        ("conservative", "clear_noon"),
+    }
+    assert len(rows) == 2 + 2 * 2 * 3  # the paper's rows, then ours (3 variants) per weather and driver
+    assert all(0.0 <= float(r["success_rate"]) <= 1.0 for r in rows)
+    assert "61.9%" in (results / "table1.md").read_text()
+    ablations = (results / "ablations.md").read_text()
+    for label in LABELS.values():
+        on_both = label in ("fixed 5 s gap", "oracle (knows θ)", "belief-greedy", "DQN, pixels + belief")
+        assert ablations.count(f"| {label} |") == 4 * (2 if on_both else 1), label  # per weather, driver, ACC
+    summary = json.loads((results / "summary.json").read_text())
+    assert summary["wall_time_s"] > 0 and len(summary["commands"]) == 4
+    assert set(summary["targets"]["dqn_belief_of_oracle"]) == {
+        f"{d}/{w}" for d in ("aggressive", "conservative") for w in ("clear_noon", "wet_sunset")
+    }
+    # a rerun trains nothing: every run is reused, and the results are the same
+    metrics = sorted((tmp_path / "runs").rglob("metrics.json"))
+    stamps = [p.stat().st_mtime_ns for p in metrics]
+    table = (results / "table1.csv").read_text()
+    again = reproduce(tmp_path, "--runs", "runs", "--results", "results")
+    assert again.stdout.count("reused") == len(metrics) == 2 + 8 + 4
+    assert [p.stat().st_mtime_ns for p in metrics] == stamps
+    assert (results / "table1.csv").read_text() == table
+
+
+def test_sweeps_side_by_side_all_run_and_the_first_failure_is_raised_after_they_stop(monkeypatch):
+    import threading
+
+    from dqn_btom.pipeline.paper import reproduce
+    from dqn_btom.pipeline.progress import GridProgress, Stage
+
+    both = threading.Barrier(2, timeout=10)  # each sweep waits for the other: they must run at once
+    finished = []
+
+    def sweep(args, on_run_end):
+        both.wait()
+        if args[0] == "bad":
+            raise subprocess.CalledProcessError(3, args)
+        threading.Event().wait(0.05)  # ends after the bad one failed
+        on_run_end("run x finished in 1 s")
+        finished.append(args[0])
+
+    monkeypatch.setattr(reproduce, "_run_sweep", sweep)
+    progress = GridProgress([Stage(1, 1, 1), Stage(1, 1, 1)])
+    with pytest.raises(subprocess.CalledProcessError) as error:
+        reproduce.run_sweeps_side_by_side([["bad"], ["good"]], progress)
+    assert error.value.returncode == 3
+    assert finished == ["good"] and progress.done == 1  # the good sweep ran to its end
+
+
+def test_the_baselines_keep_their_keep_action_where_the_learner_sets_in_its_place(tmp_path):
+    overrides = ["agent=acca", "agent.use_belief=true", "agent.env.set_to=belief", "experiment=paper"]
+    keepless = evaluate_baselines([*overrides, "agent.env.keep_action=false"], tmp_path / "a.json", 1)
+    kept = evaluate_baselines(overrides, tmp_path / "b.json", 1)
+    assert keepless["fixed"]["mean_set_gap"] == 5.0  # the fixed gap kept, not set to the belief
+    for name in ("fixed", "oracle", "belief_greedy"):  # the same drives as with keep
+        assert keepless[name]["success_rate"] == kept[name]["success_rate"]
