@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: venv lock test test-fast lint format bench tensorboard mutation reproduce reproduce-quick reproduce-population clean
+.PHONY: venv lock test test-fast lint format bench tensorboard mutation reproduce reproduce-quick reproduce-population safety clean
 
 venv: $(STAMP)
 
@@ -51,6 +51,11 @@ tensorboard: $(STAMP)
 # The paper's grid (grids/paper.yaml); a rerun reuses finished runs, FORCE=1 retrains them all.
 reproduce: $(STAMP)
 	$(VENV)/bin/dqn-btom-reproduce --grid grids/paper.yaml --results results $(if $(FORCE),--force)
+
+# The safety campaign of the paper grid's learned ACCs: every lead preset, both weathers, every seed,
+# DRIVES per lead and weather (default 1000), into results/safety.md (run make reproduce first).
+safety: $(STAMP)
+	$(VENV)/bin/dqn-btom-safety --grid grids/paper.yaml --results results $(if $(DRIVES),--drives $(DRIVES))
 
 # One assistant for every driver (grids/population.yaml, issue 13): not part of the paper grid.
 reproduce-population: $(STAMP)

@@ -15,5 +15,7 @@ acc: [experiment.episodes=600, experiment.learning_starts=400, experiment.eval_i
       agent.env.world.camera.width=64, agent.env.world.camera.fov_deg=40]
 acca: [agent.env.acc.world.camera.height=36, agent.env.acc.world.camera.width=64,
        agent.env.acc.world.camera.fov_deg=40]
+# the safety campaign (dqn-btom-safety): drives per lead preset and weather, shared among the seeds
+safety_drives: 1000
 jobs: 2      # runs in parallel (Hydra's joblib launcher); jobs * threads <= cores
 threads: 1   # torch threads per run

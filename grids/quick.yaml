@@ -8,5 +8,6 @@ drivers: [aggressive, conservative]
 overrides: []
 acc: []
 acca: []
+safety_drives: 8   # the safety campaign: drives per lead and weather
 jobs: 2
 threads: 1

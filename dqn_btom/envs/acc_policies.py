@@ -6,6 +6,8 @@ from collections.abc import Mapping
 from dataclasses import asdict
 from typing import Any
 
+import numpy as np
+
 from dqn_btom import presets
 from dqn_btom.controllers import ConstantTimeGapController
 from dqn_btom.envs.acc import ACCConfig, ACCEnv
@@ -81,8 +83,17 @@ class ShieldedACC:
     def act(self, obs: Mapping[str, Any], time: float | None = None) -> int:
         """The shielded action; ``time`` (the world's clock) tells the shield of a gap in its control."""
         q_values, aux = self.agent.q_and_aux(obs)
-        distance = float(aux[self._DISTANCE]) * 50.0  # the target is distance / 50 m
-        return self.shield.choose(q_values, distance, float(obs["speed"][0]), time)
+        return self.decide(q_values, aux, float(obs["speed"][0]), time)
+
+    def decide(self, q_values: np.ndarray, aux: np.ndarray, speed: float, time: float | None = None) -> int:
+        """The shielded action from the agent's own Q-values and affordances (computed for many drives in
+        one batch, say): the shield reads the distance they perceive."""
+        return self.shield.choose(q_values, self.perceived_distance(aux), speed, time)
+
+    @classmethod
+    def perceived_distance(cls, aux: np.ndarray) -> float:
+        """The distance (m) the affordance head reads in the frame: its target is distance / 50 m."""
+        return float(aux[cls._DISTANCE]) * 50.0
 
     def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
         return self.act(obs, float(info["time"]))

@@ -16,7 +16,6 @@ from dqn_btom.pipeline.evaluate import protocol_config
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir
 
 LEAD, SET_GAP, DURATION = "follow_leading_vehicle", 1.5, 30.0
-DISTANCE = ACCEnv.AUX_TARGETS.index("distance_50m")  # regressed as distance / 50 m
 
 
 def drive(best: Path, shielded: bool, seed: int = 0) -> dict[str, list[float]]:
@@ -38,7 +37,11 @@ def drive(best: Path, shielded: bool, seed: int = 0) -> dict[str, list[float]]:
     done = False
     while not done:
         _, aux = agent.q_and_aux(obs)
-        row = {"time": info["time"], "distance": info["distance"], "perceived": float(aux[DISTANCE]) * 50.0}
+        row = {
+            "time": info["time"],
+            "distance": info["distance"],
+            "perceived": ShieldedACC.perceived_distance(aux),
+        }
         row.update(ego=info["ego_speed"], lead=info["lead_speed"])
         for key, value in row.items():
             trace[key].append(float(value))

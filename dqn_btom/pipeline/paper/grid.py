@@ -30,6 +30,7 @@ class Grid:
     jobs: int = 2
     threads: int = 1
     classical_acc: bool = True  # also: the assistant with the belief on the classical ACC (beyond the paper)
+    safety_drives: int = 1000  # the safety campaign's drives per lead and weather (pipeline/paper/safety.py)
 
     def __post_init__(self) -> None:
         for key in ("seeds", "weathers", "drivers"):
@@ -37,6 +38,8 @@ class Grid:
                 raise ValueError(f"grid.{key} must not be empty")
         if self.jobs < 1 or self.threads < 1:
             raise ValueError("grid.jobs and grid.threads must be >= 1")
+        if self.safety_drives < len(self.seeds):
+            raise ValueError(f"grid.safety_drives must be at least one per seed, got {self.safety_drives}")
 
     @classmethod
     def load(cls, path: str | Path) -> Grid:

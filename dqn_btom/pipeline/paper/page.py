@@ -16,6 +16,9 @@ TARGETS = (
     ("acc_no_collision_behind_any_lead", "learned ACC (with its safety shield, as in the ACCA): no "
      "collision behind the paper's lead, follow_leading_vehicle and hard_braking",
      "acc_lead_collision_rate_per_seed"),
+    ("safety_no_collision_behind_every_lead", "learned ACC through its shield: no collision in ≥ 1,000 "
+     "drives per lead preset and weather (95% upper bound ≤ 0.3%), or no more than the classical controller",
+     "safety_learned_collisions"),
     ("oracle_on_learned_at_least_90pct", "oracle on the learned ACC ≥ 90% of the oracle on the classical "
      "ACC, every cell", "oracle_on_learned_of_classical"),
     ("dqn_belief_at_least_95pct_of_oracle", "DQN with the belief ≥ 95% of the oracle on the learned ACC, "
@@ -108,6 +111,7 @@ def write(summary: dict[str, Any], path: Path) -> None:
         "![Figure 5](figure5.png)",
     ]
     lines += _section(results / "acc_tracking.md", "The learned ACC: set-gap steps and braking leads")
+    lines += _section(results / "safety.md", "The safety campaign: every lead preset")
     lines += _section(results / "table1.md", "Table 1")
     lines += _section(results / "ablations.md", "Every assistant against the oracle")
     path.write_text("\n".join(lines) + "\n")

@@ -19,7 +19,7 @@ import numpy as np
 
 from dqn_btom.controllers import BASELINES
 from dqn_btom.pipeline import runs
-from dqn_btom.pipeline.paper import braking_trace, figures, page, tracking
+from dqn_btom.pipeline.paper import braking_trace, campaign, figures, page, safety, tracking
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir, acca_dir, accs, baselines_path, ceiling_path
 
 # Table 1 of the paper (clear weather only).
@@ -313,8 +313,9 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
     write_ablations(ablations, accs, grid, results)
     ceilings = {w: _read_json(ceiling_path(root, w)) for w in grid.weathers}
     held = tracking.tracking_rows(grid, data, ceilings)
-    safety = tracking.safety_rows(grid, data, ceilings)
+    lead_rows = tracking.safety_rows(grid, data, ceilings)
     tracking.figure_tracking(grid, held, results / "acc_tracking.png")
+    campaign_part = safety.report(root, results)
     bests = [acc_dir(root, w, grid.seeds[0]) / "checkpoints" / "best.pt" for w in grid.weathers]
     trace = []
     if all(best.is_file() for best in bests):
@@ -327,20 +328,22 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
         "true-state classical controller on the same actions. Then collisions per 30 s episode behind "
         "each lead profile (set gaps drawn from [1.2, 7] s)."
     )
-    lines = ["# The learned ACC", "", intro, "", *tracking.markdown(held, safety), *trace]
+    lines = ["# The learned ACC", "", intro, "", *tracking.markdown(held, lead_rows), *trace]
     (results / "acc_tracking.md").write_text("\n".join(lines) + "\n")
     summary = {
         **meta,
         "targets": {
             **targets(grid, ablations, table1, data),
-            **tracking.acc_targets(held, safety),
+            **tracking.acc_targets(held, lead_rows),
+            **campaign.targets(campaign_part),
             **wall_time_targets(meta),
         },
         "table1": table1,
         "ablations": ablations,
         "acc": accs,
         "acc_tracking": held,
-        "acc_lead_safety": safety,
+        "acc_lead_safety": lead_rows,
+        "safety_campaign": campaign_part,
         "control_ceiling": ceilings,
         "per_run": data,
     }

@@ -10,7 +10,10 @@ Stages, each a plain command a user could type:
 3. the baseline assistants (fixed gap, oracle, belief-greedy) on the same envs, evaluated exactly as the
    DQN runs are (same episodes, same seeds), and the ACC's control ceiling (the true-state classical
    controller on the ACC's own actions) through the ACC's evaluation;
-4. :mod:`dqn_btom.pipeline.paper.report`: figures, tables and ``summary.json`` in the results folder.
+4. the safety campaign (:mod:`dqn_btom.pipeline.paper.campaign`): every lead preset, both weathers, every
+   seed's learned ACC through its shield beside the classical controller, ``safety_drives`` drives per
+   lead and weather;
+5. :mod:`dqn_btom.pipeline.paper.report`: figures, tables and ``summary.json`` in the results folder.
 
 Run folders are ``<runs>/<grid>/acc/<weather>-seed<k>`` and
 ``<runs>/<grid>/acca/<driver>-<weather>-belief_<True|False>[-classical]-seed<k>``. Every run is started with
@@ -40,6 +43,7 @@ from dqn_btom.envs.acca_config import baseline_env_config
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import machine, runs
 from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy
+from dqn_btom.pipeline.paper import campaign
 from dqn_btom.pipeline.paper.grid import (
     ACC_RUN,
     ACCA_RUN,
@@ -181,6 +185,8 @@ def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -
     Parallel(n_jobs=grid.jobs)(delayed(evaluate_baselines)(o, out, grid.threads) for o, out in jobs)
     for weather in grid.weathers:
         evaluate_control_ceiling(grid, weather, ceiling_path(root, weather))
+    print(f"\nthe safety campaign: {grid.safety_drives} drives per lead and weather", flush=True)
+    campaign.run_campaign(grid, root, campaign.Campaign(campaign.leads(), grid.safety_drives), force)
     wall = time.perf_counter() - started
     meta = {
         "grid": asdict(grid),

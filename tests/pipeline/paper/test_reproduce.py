@@ -130,6 +130,10 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
         assert ablations.count(f"| {label} |") == 4 * (2 if on_both else 1), label  # per weather, driver, ACC
     summary = json.loads((results / "summary.json").read_text())
     assert summary["wall_time_s"] > 0 and len(summary["commands"]) == 4
+    # every path recorded relative to the checkout it ran in: the commands rerun from any clone
+    assert str(tmp_path.resolve()) not in json.dumps(summary) and summary["runs"] == "runs/quick"
+    first = summary["commands"][0]
+    assert first.startswith("dqn-btom-train -m agent=acc ") and "hydra.sweep.dir=runs/quick/acc " in first
     assert set(summary["targets"]["dqn_belief_of_oracle"]) == {
         f"{d}/{w}" for d in ("aggressive", "conservative") for w in ("clear_noon", "wet_sunset")
     }

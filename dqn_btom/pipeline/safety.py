@@ -1,0 +1,286 @@
+"""Counting collisions: many drives of one ACC behind one lead, side by side, each physics step watched.
+
+"No collision" is a claim about a rate, so it is counted over many drives and stated with its one-sided
+95% upper confidence bound (Clopper-Pearson: 0 of 1,000 drives bounds the rate at 0.3%). A drive starts
+from a random set gap (the 1.2 s floor, where aggressive drivers put it, half the time), a random time
+gap and ego speed, at the start of the lead's profile, and lasts the ACC's ``time_limit``. The learned
+ACC drives exactly as inside the ACCA (a frame every decision period, its greedy Q-values through its
+safety shield, dqn_btom/envs/acc_policies.py); its decisions for all drives of a batch are one forward
+pass. Beside it the true-state classical controller on the same discrete actions and period.
+
+Per drive: whether it collided, the closest approach (distance, and time to collision while closing in),
+the hardest braking, the comfort (mean |jerk|), the shield's interventions, and the error of the
+distance the ACC perceives against the true one at every decision.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from scipy import stats
+
+from dqn_btom.controllers import DiscreteClassicalACC
+from dqn_btom.envs import ACCConfig, ACCEnv
+from dqn_btom.envs.acc_policies import ShieldedACC
+from dqn_btom.envs.acc_shield import ShieldConfig
+from dqn_btom.world import LeadProfile
+
+FLOOR_SHARE = 0.5  # drives at the set gap's floor
+SPEED_SPREAD = (0.9, 1.1)  # the ego starts at this times the lead's speed: closing in or falling back
+START_MARGIN = 2.0  # m: an admissible start leaves this much room in the worst case (``admissible``)
+CLOSING = 0.05  # m/s: slower than this the ego is not closing in (no time to collision)
+
+
+@dataclass(frozen=True)
+class DriveStart:
+    """Where one drive starts: the set gap, the time gap and ego speed, the lead's profile time."""
+
+    set_gap: float
+    gap: float
+    ego_speed: float
+    start_time: float
+    seed: int
+
+
+def admissible(
+    distance: float, ego_speed: float, lead_speed: float, lead: LeadProfile, config: ACCConfig
+) -> bool:
+    """Whether a drive may start here: the ego, holding its speed for one decision period and then
+    braking at its limit, stops ``START_MARGIN`` behind where the lead stops braking at its hardest from
+    now (the lead profile's ``max_decel``). A start closer than that collides whatever drives the ego."""
+    brake = -config.world.dynamics.accel_min
+    ego_stop = ego_speed * config.decision_period + ego_speed**2 / (2 * brake)
+    lead_stop = lead_speed**2 / (2 * lead.max_decel)
+    return distance + lead_stop - ego_stop >= START_MARGIN
+
+
+def draw_starts(config: ACCConfig, lead: LeadProfile, count: int, seed: int) -> list[DriveStart]:
+    """``count`` starts from ``seed``, each at the start of the lead's profile (every preset cruises for
+    8 s or more before its first event, so the drive settles into following first): set gaps at the floor
+    ``FLOOR_SHARE`` of the time, else uniform over the ACC's range; the ego at about the lead's speed at a
+    time gap uniform over that range, drawn again until the start is ``admissible``."""
+    rng = np.random.default_rng(seed)
+    low, high = config.set_gap_range
+    starts = []
+    for k in range(count):
+        set_gap = low if rng.random() < FLOOR_SHARE else float(rng.uniform(low, high))
+        lead_speed = lead.initial_speed
+        speed = min(lead_speed * float(rng.uniform(*SPEED_SPREAD)), config.world.dynamics.max_speed)
+        draws = [float(g) for g in rng.uniform(low, high, 100)]
+        fits = [g for g in draws if admissible(initial_distance(g, speed), speed, lead_speed, lead, config)]
+        gap = fits[0] if fits else high  # the longest gap where a hundred draws were not admissible
+        starts.append(DriveStart(set_gap, gap, speed, 0.0, seed * 100_003 + k))
+    return starts
+
+
+def initial_distance(gap: float, ego_speed: float) -> float:
+    """The distance a start's time gap puts the lead at (4 m at least: a stopped ego waits behind it)."""
+    return max(gap * ego_speed, 4.0)
+
+
+@dataclass
+class DriveRecord:
+    """What one drive did; ``trace`` (one row per decision) only when asked for."""
+
+    start: DriveStart
+    collided: bool = False
+    min_distance: float = math.inf
+    min_ttc: float = math.inf
+    hardest_braking: float = 0.0  # the most negative speed change per second
+    jerk: float = 0.0  # sum of |change of acceleration| per physics step, then per second of driving
+    interventions: int = 0
+    perception_errors: list[float] = field(default_factory=list)  # perceived minus true distance (m)
+    true_distances: list[float] = field(default_factory=list)  # the true distance at each of them (m)
+    trace: list[dict[str, float]] | None = None
+
+
+class Driver(Protocol):
+    """Chooses the next action of every live drive at a decision."""
+
+    name: str
+    looks: bool  # whether it reads the dashcam (else no frame is rendered for it)
+
+    def reset(self, count: int) -> None: ...
+
+    def decide(
+        self, envs: Sequence[ACCEnv], slots: Sequence[int], records: Sequence[DriveRecord]
+    ) -> list[int]: ...
+
+
+class ShieldedLearnedACC:
+    """A learned ACC's greedy Q-values, for all live drives in one batch, each through its own shield."""
+
+    name, looks = "learned ACC + shield", True
+
+    def __init__(self, agent: Any, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
+        self.agent, self.config, self.shield = agent, config, shield or ShieldConfig()
+        self._shields: list[ShieldedACC] = []
+
+    def reset(self, count: int) -> None:
+        self._shields = [ShieldedACC(self.agent, self.config, self.shield) for _ in range(count)]
+
+    def decide(
+        self, envs: Sequence[ACCEnv], slots: Sequence[int], records: Sequence[DriveRecord]
+    ) -> list[int]:
+        observations = [envs[i].observation() for i in slots]
+        answers = self.agent.q_and_aux_many(observations)
+        actions = []
+        for i, obs, (q_values, aux) in zip(slots, observations, answers, strict=True):
+            shielded, before = self._shields[i], self._shields[i].shield.interventions
+            actions.append(shielded.decide(q_values, aux, float(obs["speed"][0]), envs[i].world.time))
+            records[i].interventions += shielded.shield.interventions - before
+            true = envs[i].world.distance
+            records[i].perception_errors.append(ShieldedACC.perceived_distance(aux) - true)
+            records[i].true_distances.append(true)
+        return actions
+
+
+class ClassicalOnActions:
+    """The true-state constant-time-gap controller on the ACC's own discrete actions and period."""
+
+    name, looks = "classical", False
+
+    def __init__(self, config: ACCConfig) -> None:
+        self.policy = DiscreteClassicalACC(config.accelerations, period=config.decision_period)
+
+    def reset(self, count: int) -> None:
+        pass
+
+    def decide(
+        self, envs: Sequence[ACCEnv], slots: Sequence[int], records: Sequence[DriveRecord]
+    ) -> list[int]:
+        actions = []
+        for i in slots:
+            w = envs[i].world
+            obs = {"speed": np.array([w.ego_speed]), "set_gap": np.array([envs[i].set_gap])}
+            actions.append(self.policy.act(obs, {"distance": w.distance, "lead_speed": w.lead_speed,
+                                                 "lead_accel": w.lead_accel}))  # fmt: skip
+        return actions
+
+
+def _start(env: ACCEnv, start: DriveStart) -> None:
+    options = {"set_gap": start.set_gap, "start_time": start.start_time, "ego_speed": start.ego_speed,
+               "initial_distance": initial_distance(start.gap, start.ego_speed)}  # fmt: skip
+    env.reset(seed=start.seed, options=options)
+
+
+def _hold(env: ACCEnv, accel: float, steps: int, record: DriveRecord) -> None:
+    """One decision's physics steps, each watched: the closest approach, braking and jerk."""
+    world, dt = env.world, env.world.dynamics.dt
+    last = world.ego_accel
+    for _ in range(steps):
+        before = world.ego_speed
+        world.step(accel)
+        if world.collided:  # bumpers touched: the ego's speed was set to the lead's, no braking of its own
+            record.collided, record.min_distance, record.min_ttc = True, 0.0, 0.0
+            return
+        actual = (world.ego_speed - before) / dt
+        record.hardest_braking = min(record.hardest_braking, actual)
+        record.jerk += abs(actual - last)
+        last = actual
+        record.min_distance = min(record.min_distance, world.distance)
+        closing = world.ego_speed - world.lead_speed
+        if closing > CLOSING:
+            record.min_ttc = min(record.min_ttc, world.distance / closing)
+
+
+def _row(env: ACCEnv, record: DriveRecord) -> dict[str, float]:
+    """A trace's row at a decision: the state, and what the ACC perceived (nan for the classical one)."""
+    w, errors = env.world, record.perception_errors
+    perceived = w.distance + errors[-1] if errors else math.nan
+    return {"time": w.time, "distance": w.distance, "ego": w.ego_speed, "lead": w.lead_speed,
+            "set_gap": env.set_gap, "perceived": perceived}  # fmt: skip
+
+
+def run_drives(
+    config: ACCConfig, driver: Driver, starts: Sequence[DriveStart], batch: int = 64, trace: bool = False
+) -> list[DriveRecord]:
+    """Every start driven for ``config.time_limit`` seconds (or to a collision), ``batch`` at a time."""
+    envs = [ACCEnv(config) for _ in range(min(batch, len(starts)))]
+    steps = round(config.decision_period / config.world.dynamics.dt)
+    decisions = math.ceil(config.time_limit / config.decision_period - 1e-9)
+    out: list[DriveRecord] = []
+    for first in range(0, len(starts), batch):
+        chunk = starts[first : first + batch]
+        records = [DriveRecord(s, trace=[] if trace else None) for s in chunk]
+        for env, start in zip(envs, chunk, strict=False):
+            _start(env, start)
+        driver.reset(len(chunk))
+        live = list(range(len(chunk)))
+        for _ in range(decisions):
+            if not live:
+                break
+            actions = driver.decide(envs, live, records)
+            for i, action in zip(live, actions, strict=True):
+                env, record = envs[i], records[i]
+                if record.trace is not None:
+                    record.trace.append(_row(env, record))
+                _hold(env, env.config.accelerations[action], steps, record)
+                if driver.looks:
+                    env.capture_frame()
+            live = [i for i in live if not records[i].collided]
+        for record in records:
+            record.jerk /= config.time_limit
+        out += records
+    return out
+
+
+def upper_bound(events: int, trials: int, confidence: float = 0.95) -> float:
+    """The one-sided Clopper-Pearson upper confidence bound on a rate seen ``events`` times in ``trials``."""
+    if trials == 0:
+        return 1.0
+    return 1.0 if events >= trials else float(stats.beta.ppf(confidence, events + 1, trials - events))
+
+
+# true distances the perception error is reported by: the shield's dead reckoning below 6.5 m (its
+# ``blind``), following at the floor, at the set gaps most drivers choose, and far
+DISTANCE_BANDS = ((0.0, 6.5), (6.5, 15.0), (15.0, 30.0), (30.0, math.inf))
+
+
+def _tails(errors: np.ndarray) -> dict[str, float | int | None]:
+    """The perceived distance's error (perceived minus true, m): its size and its dangerous side's tail
+    (read farther than it is), tails included."""
+    if errors.size == 0:
+        return {"decisions": 0}
+    size = np.abs(errors)
+    return {
+        "decisions": int(errors.size),
+        "abs_p50": float(np.percentile(size, 50)),
+        "abs_p95": float(np.percentile(size, 95)),
+        "abs_p99": float(np.percentile(size, 99)),
+        "over_p99": float(np.percentile(errors, 99)),
+        "over_max": float(errors.max()),
+        "under_max": float(-errors.min()),
+    }
+
+
+def summarise(records: Sequence[DriveRecord]) -> dict[str, Any]:
+    """Per-drive records to the campaign's numbers: collisions with their bound, closest approach,
+    braking, comfort, shield interventions and the perceived distance's error (tails included)."""
+    collisions = sum(r.collided for r in records)
+    ttc = np.array([r.min_ttc for r in records])
+    errors = np.concatenate([np.asarray(r.perception_errors, float) for r in records]) if records else []
+    out = {
+        "drives": len(records),
+        "collisions": int(collisions),
+        "collision_rate": collisions / max(len(records), 1),
+        "collision_rate_upper95": upper_bound(int(collisions), len(records)),
+        "min_distance": float(min(r.min_distance for r in records)),
+        "min_distance_p1": float(np.percentile([r.min_distance for r in records], 1)),
+        "min_ttc": float(ttc.min()),
+        "min_ttc_p1": float(np.percentile(ttc, 1)),
+        "hardest_braking": float(min(r.hardest_braking for r in records)),
+        "mean_abs_jerk": float(np.mean([r.jerk for r in records])),
+        "interventions_per_drive": float(np.mean([r.interventions for r in records])),
+    }
+    if len(errors):
+        truth = np.concatenate([np.asarray(r.true_distances, float) for r in records])
+        out["perception"] = {**_tails(np.asarray(errors)), "by_distance": {
+            f"{low:g}-{high:g} m": _tails(np.asarray(errors)[(truth >= low) & (truth < high)])
+            for low, high in DISTANCE_BANDS
+        }}  # fmt: skip
+    return out

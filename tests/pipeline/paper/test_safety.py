@@ -1,0 +1,43 @@
+"""The safety campaign of the grid's learned ACCs: its verdict per lead, its leads, its refusals."""
+
+import pytest
+
+from dqn_btom.pipeline.paper import campaign, safety
+from dqn_btom.pipeline.safety import upper_bound
+
+
+def _row(learned: int, classical: int, drives: int = 1000) -> dict:
+    side = lambda k: {"collisions": k, "drives": drives, "collision_rate_upper95": upper_bound(k, drives)}  # noqa: E731
+    return {"learned": side(learned), "classical": side(classical)}
+
+
+def test_a_cell_is_met_by_no_collision_in_a_thousand_drives_or_no_more_than_the_classical_controller():
+    assert campaign.target_met(_row(0, 0))
+    assert not campaign.target_met(_row(1, 0))
+    assert not campaign.target_met(_row(0, 0, drives=500))  # 0 of 500 bounds the rate at 0.6%, not 0.3%
+    assert campaign.target_met(_row(2, 3)) and not campaign.target_met(_row(4, 3))
+
+
+def test_the_leads_are_every_preset_and_a_users_own_folder(tmp_path):
+    (tmp_path / "lead").mkdir()
+    (tmp_path / "lead" / "crawl.yaml").write_text("initial_speed: 3.0\ninitial_distance: 10.0\n")
+    found = campaign.leads([str(tmp_path)])
+    assert {"constant", "follow_leading_vehicle", "hard_braking", "sinusoidal", "stop_and_go"} <= set(found)
+    assert found["crawl"] == str(tmp_path / "lead" / "crawl.yaml")
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--leads", "nowhere"], "unknown lead 'nowhere'"),
+        (["--drives", "2"], "--drives must be at least the grid's 3 seeds"),
+        ([], "no learned ACC at"),
+    ],
+)
+def test_bad_input_is_refused_in_one_line_before_anything_is_written(tmp_path, capsys, args, message):
+    results = tmp_path / "results"
+    with pytest.raises(SystemExit) as exit_:
+        safety.main(["--runs", str(tmp_path / "runs"), "--results", str(results), *args])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not results.exists() and not (tmp_path / "runs").exists()

@@ -1,0 +1,121 @@
+"""The campaign's counting: the bound on a rate, the starts, every physics step watched, the perception
+error recorded against the truth."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from dqn_btom.envs import ACCConfig, ACCEnv
+from dqn_btom.pipeline.safety import (
+    ClassicalOnActions,
+    DriveStart,
+    ShieldedLearnedACC,
+    admissible,
+    draw_starts,
+    initial_distance,
+    run_drives,
+    summarise,
+    upper_bound,
+)
+from dqn_btom.world import load_lead_profile
+
+
+def _config(lead: str = "constant", **changes) -> ACCConfig:
+    base = ACCConfig()
+    return replace(base, world=replace(base.world, lead=lead), time_limit=12.0, max_steps=12, **changes)
+
+
+def test_the_upper_bound_is_clopper_pearsons_one_sided_95_percent():
+    assert upper_bound(0, 1000) == pytest.approx(1 - 0.05 ** (1 / 1000))  # 0.30%: "0 of 1,000"
+    for events, trials in ((0, 10), (3, 200), (6, 200)):
+        bound = upper_bound(events, trials)
+        assert stats.binom.cdf(events, trials, bound) == pytest.approx(0.05)
+        assert bound > events / trials
+    assert upper_bound(4, 200) < upper_bound(6, 200) and upper_bound(5, 5) == 1.0
+
+
+def test_starts_put_half_the_set_gaps_at_the_floor_and_follow_the_lead_from_its_profiles_start():
+    config, lead = _config(), load_lead_profile("stop_and_go")
+    starts = draw_starts(config, lead, 400, seed=3)
+    assert starts == draw_starts(config, lead, 400, seed=3) and starts != draw_starts(
+        config, lead, 400, seed=4
+    )
+    at_floor = np.mean([s.set_gap == config.set_gap_range[0] for s in starts])
+    assert 0.4 < at_floor < 0.6
+    assert {s.start_time for s in starts} == {0.0}
+    assert all(config.set_gap_range[0] <= s.gap <= config.set_gap_range[1] for s in starts)
+    assert all(0.9 * 8.0 <= s.ego_speed <= 1.1 * 8.0 for s in starts)
+
+
+def test_every_start_leaves_room_to_stop_behind_the_lead_braking_at_its_hardest():
+    config, lead = _config(), load_lead_profile("hard_braking")  # 5 m/s^2, harder than the ego's 3.5
+    starts = draw_starts(config, lead, 300, seed=1)
+    for s in starts:
+        lead_speed = lead.target_speed(s.start_time)
+        assert admissible(initial_distance(s.gap, s.ego_speed), s.ego_speed, lead_speed, lead, config)
+    # at 12 m/s the worst case needs about 1.5 s: the shortest gaps are refused there
+    assert min(s.gap for s in starts) > 1.3
+    assert not admissible(12.0 * 1.2, 12.0, 12.0, lead, config)
+
+
+def test_the_classical_controller_follows_a_constant_lead_without_coming_close():
+    config = _config()
+    records = run_drives(
+        config, ClassicalOnActions(config), draw_starts(config, load_lead_profile("constant"), 8, 0)
+    )
+    summary = summarise(records)
+    assert summary["collisions"] == 0 and summary["collision_rate_upper95"] == pytest.approx(
+        upper_bound(0, 8)
+    )
+    assert summary["min_distance"] > 2.0 and summary["hardest_braking"] >= -3.5 - 1e-9
+
+
+class _Accelerates:
+    """A learned ACC that always wants the hardest acceleration and perceives the lead 25 m ahead."""
+
+    aux_outputs = len(ACCEnv.AUX_TARGETS)
+
+    def q_and_aux_many(self, observations):
+        aux = np.zeros(len(ACCEnv.AUX_TARGETS))
+        aux[ACCEnv.AUX_TARGETS.index("distance_50m")] = 0.5
+        return [(np.arange(10, dtype=float), aux) for _ in observations]  # the last action ranks first
+
+
+def test_each_physics_step_is_watched_and_the_perceived_distance_is_recorded_against_the_true_one():
+    config = _config("hard_braking")
+    start = DriveStart(set_gap=1.2, gap=1.2, ego_speed=12.0, start_time=9.0, seed=0)
+    (record,) = run_drives(config, _Unshielded(config), [start], trace=True)
+    assert record.collided and record.min_distance <= 0.0 and record.min_ttc < 1.0
+    # the trace is read at decisions; the closest approach between them is lower still
+    assert record.min_distance < min(row["distance"] for row in record.trace)
+    (shielded,) = run_drives(config, ShieldedLearnedACC(_Accelerates(), config), [start], trace=True)
+    for row, error in zip(shielded.trace, shielded.perception_errors, strict=True):
+        assert error == pytest.approx(25.0 - row["distance"])
+    # a lead perceived at a steady 25 m looks safe to the shield: it cannot save an ACC it is lied to about
+    assert shielded.collided and shielded.interventions == 0
+
+
+class _Unshielded:
+    """The hardest acceleration at every decision, no shield."""
+
+    name, looks = "accelerates", True
+
+    def __init__(self, config):
+        self.action = int(np.argmax(config.accelerations))
+
+    def reset(self, count):
+        pass
+
+    def decide(self, envs, slots, records):
+        return [self.action for _ in slots]
+
+
+def test_a_drive_that_collided_stops_and_its_jerk_is_per_second_of_driving():
+    config = _config("hard_braking")
+    start = DriveStart(set_gap=1.2, gap=1.2, ego_speed=12.0, start_time=9.0, seed=0)
+    (record,) = run_drives(config, _Unshielded(config), [start])
+    assert record.collided and len(record.perception_errors) == 0
+    assert math.isfinite(record.jerk) and record.jerk > 0
