@@ -92,6 +92,7 @@ class DriveRecord:
     min_ttc: float = math.inf
     hardest_braking: float = 0.0  # the most negative speed change per second
     jerk: float = 0.0  # sum of |change of acceleration| per physics step, then per second of driving
+    accel: float = 0.0  # the last physics step's acceleration (from the speed change), for the jerk
     interventions: int = 0
     perception_errors: list[float] = field(default_factory=list)  # perceived minus true distance (m)
     true_distances: list[float] = field(default_factory=list)  # the true distance at each of them (m)
@@ -101,7 +102,6 @@ class DriveRecord:
 class Driver(Protocol):
     """Chooses the next action of every live drive at a decision."""
 
-    name: str
     looks: bool  # whether it reads the dashcam (else no frame is rendered for it)
 
     def reset(self, count: int) -> None: ...
@@ -114,7 +114,7 @@ class Driver(Protocol):
 class ShieldedLearnedACC:
     """A learned ACC's greedy Q-values, for all live drives in one batch, each through its own shield."""
 
-    name, looks = "learned ACC + shield", True
+    looks = True
 
     def __init__(self, agent: Any, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
         self.agent, self.config, self.shield = agent, config, shield or ShieldConfig()
@@ -142,7 +142,7 @@ class ShieldedLearnedACC:
 class ClassicalOnActions:
     """The true-state constant-time-gap controller on the ACC's own discrete actions and period."""
 
-    name, looks = "classical", False
+    looks = False
 
     def __init__(self, config: ACCConfig) -> None:
         self.policy = DiscreteClassicalACC(config.accelerations, period=config.decision_period)
@@ -171,7 +171,6 @@ def _start(env: ACCEnv, start: DriveStart) -> None:
 def _hold(env: ACCEnv, accel: float, steps: int, record: DriveRecord) -> None:
     """One decision's physics steps, each watched: the closest approach, braking and jerk."""
     world, dt = env.world, env.world.dynamics.dt
-    last = world.ego_accel
     for _ in range(steps):
         before = world.ego_speed
         world.step(accel)
@@ -180,8 +179,8 @@ def _hold(env: ACCEnv, accel: float, steps: int, record: DriveRecord) -> None:
             return
         actual = (world.ego_speed - before) / dt
         record.hardest_braking = min(record.hardest_braking, actual)
-        record.jerk += abs(actual - last)
-        last = actual
+        record.jerk += abs(actual - record.accel)
+        record.accel = actual
         record.min_distance = min(record.min_distance, world.distance)
         closing = world.ego_speed - world.lead_speed
         if closing > CLOSING:

@@ -101,7 +101,7 @@ def test_each_physics_step_is_watched_and_the_perceived_distance_is_recorded_aga
 class _Unshielded:
     """The hardest acceleration at every decision, no shield."""
 
-    name, looks = "accelerates", True
+    looks = True
 
     def __init__(self, config):
         self.action = int(np.argmax(config.accelerations))

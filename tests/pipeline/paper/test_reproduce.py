@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import pytest
 
+from dqn_btom import presets
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir, acca_dir
 from dqn_btom.pipeline.paper.report import LABELS
 from dqn_btom.pipeline.paper.reproduce import evaluate_baselines, main, train_commands
@@ -134,6 +135,15 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
     assert str(tmp_path.resolve()) not in json.dumps(summary) and summary["runs"] == "runs/quick"
     first = summary["commands"][0]
     assert first.startswith("dqn-btom-train -m agent=acc ") and "hydra.sweep.dir=runs/quick/acc " in first
+    # the safety campaign: every lead preset, both weathers, its verdict in the targets
+    cells = summary["safety_campaign"]["cells"]
+    assert set(cells) == {
+        f"{lead}/{w}" for lead in presets.available("lead") for w in ("clear_noon", "wet_sunset")
+    }
+    assert all(row["learned"]["drives"] == row["classical"]["drives"] == 8 for row in cells.values())
+    assert "safety_no_collision_behind_every_lead" in summary["targets"] and (results / "safety.md").is_file()
+    campaign = tmp_path / "runs" / "quick" / "safety" / "campaign.json"
+    campaign_stamp = campaign.stat().st_mtime_ns
     assert set(summary["targets"]["dqn_belief_of_oracle"]) == {
         f"{d}/{w}" for d in ("aggressive", "conservative") for w in ("clear_noon", "wet_sunset")
     }
@@ -144,6 +154,7 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
     again = reproduce(tmp_path, "--runs", "runs", "--results", "results")
     assert again.stdout.count("reused") == len(metrics) == 2 + 8 + 4
     assert [p.stat().st_mtime_ns for p in metrics] == stamps
+    assert campaign.stat().st_mtime_ns == campaign_stamp  # nothing it drove changed: reused
     assert (results / "table1.csv").read_text() == table
 
 
