@@ -126,6 +126,12 @@ class ACCConfig:
         return self.set_gap_range
 
 
+# what the affordance head regresses a frame with lit brake lights to (dark: 0): at 1 the squared errors
+# of the distances and gaps drowned it, and the head read lit and dark frames alike (docs/notebook/
+# learned_acc.md, "The brake-light affordance")
+BRAKE_LIGHT_TARGET = 4.0
+
+
 class ACCEnv(gym.Env):
     """The ego follows the lead; each step holds one acceleration for ``decision_period`` seconds.
 
@@ -138,13 +144,16 @@ class ACCEnv(gym.Env):
     ``info["achieved"]`` (gap, speed, collision) and :meth:`reward_for_goal` let a learner replay any
     step under another set gap (not named ``compute_reward``: SB3 would take the env for a goal env
     with achieved/desired-goal observations). ``info["aux_targets"]`` (``AUX_TARGETS``: the time gap up
-    to 10 s, its log, distance / 50 m, opening speed (lead - ego) / 5 m/s, gap - set gap) are training
-    targets for an auxiliary head; no policy may act on them.
+    to 10 s, its log, distance / 50 m, opening speed (lead - ego) / 5 m/s, gap - set gap, and whether
+    the newest frame shows the lead's brake lights lit, as ``BRAKE_LIGHT_TARGET`` or 0) are training
+    targets for an auxiliary head; no policy may act on them. The last is what a safety layer needs
+    first: a lead that begins to brake shows it in one frame, where the distance shows it only a decision
+    later (``envs/acc_shield.py``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
     goal_key = "set_gap"
-    AUX_TARGETS = ("gap", "log_gap", "distance_50m", "opening_speed_5mps", "gap_error")
+    AUX_TARGETS = ("gap", "log_gap", "distance_50m", "opening_speed_5mps", "gap_error", "brake_lights")
 
     def __init__(self, config: ACCConfig | Mapping[str, Any] | None = None, render_mode: str | None = None):
         if config is None:
@@ -173,6 +182,7 @@ class ACCEnv(gym.Env):
         self._accelerations = tuple(float(a) for a in config.accelerations)
         self._frames = np.zeros(self.observation_space["image"].shape, np.uint8)
         self._scratch = np.zeros((cam.height, cam.width, 3), np.uint8)
+        self._lit = False  # whether the newest frame shows the brake lights lit (an affordance target)
         self.set_gap = config.set_gap if config.set_gap is not None else config.set_gap_range[0]
         self._steps = 0
         self._start_time = 0.0
@@ -267,6 +277,7 @@ class ACCEnv(gym.Env):
     def _render(self, out: np.ndarray) -> np.ndarray:
         share = self.config.brake_light_share
         lit = True if share > 0 and self.np_random.random() < share else None
+        self._lit = bool(self.world.lead_braking) if lit is None else lit
         return self.world.render(self.np_random, out=out, brake_lights=lit)
 
     def render(self) -> np.ndarray | None:
@@ -302,6 +313,7 @@ class ACCEnv(gym.Env):
                     min(world.distance, 200.0) / 50.0,
                     (world.lead_speed - world.ego_speed) / 5.0,
                     min(max(world.time_gap - self.set_gap, -5.0), 5.0),
+                    BRAKE_LIGHT_TARGET * self._lit,
                 ],
                 np.float32,
             ),

@@ -10,7 +10,7 @@ import numpy as np
 
 from dqn_btom import presets
 from dqn_btom.controllers import ConstantTimeGapController
-from dqn_btom.envs.acc import ACCConfig, ACCEnv
+from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET, ACCConfig, ACCEnv
 from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig
 
 
@@ -60,11 +60,13 @@ class ShieldedACC:
     episode starts afresh."""
 
     _DISTANCE = ACCEnv.AUX_TARGETS.index("distance_50m")
+    _LIGHTS = ACCEnv.AUX_TARGETS.index("brake_lights")
 
-    @staticmethod
-    def fits(agent: Any) -> bool:
-        """Whether ``agent`` regresses ACC-v0's affordances, the perceived distance among them."""
-        return getattr(agent, "aux_outputs", 0) == len(ACCEnv.AUX_TARGETS)
+    @classmethod
+    def fits(cls, agent: Any) -> bool:
+        """Whether ``agent`` regresses ACC-v0's affordances, the perceived distance among them (an ACC
+        trained before the brake-light affordance has all but that one)."""
+        return getattr(agent, "aux_outputs", 0) in (cls._LIGHTS, len(ACCEnv.AUX_TARGETS))
 
     def __init__(self, agent: Any, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
         if not self.fits(agent):
@@ -88,12 +90,22 @@ class ShieldedACC:
     def decide(self, q_values: np.ndarray, aux: np.ndarray, speed: float, time: float | None = None) -> int:
         """The shielded action from the agent's own Q-values and affordances (computed for many drives in
         one batch, say): the shield reads the distance they perceive."""
-        return self.shield.choose(q_values, self.perceived_distance(aux), speed, time)
+        return self.shield.choose(q_values, self.perceived_distance(aux), speed, time, self.brake_lights(aux))
 
     @classmethod
     def perceived_distance(cls, aux: np.ndarray) -> float:
         """The distance (m) the affordance head reads in the frame: its target is distance / 50 m."""
         return float(aux[cls._DISTANCE]) * 50.0
+
+    @classmethod
+    def brake_lights(cls, aux: np.ndarray) -> bool | None:
+        """Whether the affordance head sees the lead's brake lights lit (True), surely dark (False), or
+        cannot tell (None: between a quarter and three quarters of ``BRAKE_LIGHT_TARGET``, as the wet
+        image reads a far lead). An ACC trained before that output always may see them lit (True)."""
+        if len(aux) <= cls._LIGHTS:
+            return True
+        reading = float(aux[cls._LIGHTS]) / BRAKE_LIGHT_TARGET
+        return True if reading > 0.75 else False if reading < 0.25 else None
 
     def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
         return self.act(obs, float(info["time"]))

@@ -1,14 +1,22 @@
-"""A safety override for a learned ACC, on what the ACC itself perceives (no true state).
+"""A safety layer for a learned ACC, on what the ACC itself perceives (no true state).
 
-The learned ACC decides once per decision period from one frame, and one frame shows no relative speed;
-trained behind the paper's constant lead it has never seen a lead brake (docs/notebook/learned_acc.md).
-Production ACCs carry a separate collision-avoidance layer for this; ours,
-:class:`PerceivedDistanceShield`, reads the distance the ACC's own auxiliary head perceives in each frame
-(dqn_btom/dqn/networks.py), the ego's speed and nothing else, and estimates the lead's speed and braking
-from how that perceived distance changed between decisions. It keeps the learned action whenever that
-action leaves room to stop behind the lead, and otherwise takes the action the Q-network ranks highest
-among those that do (the shield of shielded reinforcement learning, Alshiekh et al. 2018), or the hardest
-brake.
+The learned ACC decides once per decision period from one frame. :class:`PerceivedDistanceShield` reads
+what the ACC's own auxiliary head perceives in each frame (dqn_btom/dqn/networks.py) — the distance to
+the lead and whether its brake lights are lit — and the ego's speed, and nothing else. At each decision
+it keeps the Q-network's action if that action is safe in the sense of Responsibility-Sensitive Safety's
+longitudinal rule (Shalev-Shwartz et al., 2017): holding it for one period and then braking at the ego's
+limit keeps the ego ``margin`` behind a lead that brakes at ``lead_brake`` from now, all the way to a
+stop ``standstill`` behind it. Otherwise it takes the safe action the Q-network ranks highest (the
+shield of shielded reinforcement learning, Alshiekh et al. 2018), or the hardest brake.
+
+What the rule needs from perception, and why. The distance it trusts is the perceived one less
+``distance_error``. The lead's speed now is the rate at which the lead's position (perceived distance
+plus the ego's odometry) moved: over the last two periods while no frame showed brake lights (a lead that
+is not braking changes speed slowly), over the last period otherwise; that rate is the mean over the
+window, so behind a lead that brakes, or may have (an ACC without the brake-light affordance), its speed
+now is taken ``lead_brake`` times half the period lower. A perceived distance that opened faster than a
+lead can pull away is no measurement (the regressed distance of a lead filling the frame, say): it is
+capped there. The guarantee, its assumptions and how often they fail: docs/reference/shield.md.
 """
 
 from __future__ import annotations
@@ -22,35 +30,34 @@ import numpy as np
 
 @dataclass(frozen=True)
 class ShieldConfig:
-    """``standstill``: the perceived distance (m) the shield keeps to a stopped lead. The paper grid's 40°
-    dashcam at the bumper loses the lead's lower edge closer than about 6 m and its sides closer than
-    2.5 m; the ACC, trained behind the paper's lead, perceives a lead at 3-5 m about 1 m too far and one
-    closer than 2.5 m as no distance at all, so the shield stops the ego while it still sees the lead.
-    ``brake``: the deceleration (m/s^2) the ego is assumed able to brake at after the next hold.
-    A perceived distance that opened faster than a lead can pull away is capped there: at close range
-    the regressed distance of a lead filling the frame is no measurement, and always too long. Closer
-    than ``blind``, or behind a lead slower than ``crawl``, the distance is dead-reckoned, and an ego that
-    stopped within ``standstill + resume`` stays stopped (a production stop-and-go ACC, too, waits for
-    the driver to resume). The lead's braking is read as the drop between its mean speeds over the last
-    two periods: the braking itself while it goes on, half of it where the lead began to brake at the
-    last decision; the shield assumes ``onset`` times it (1.5: 2, that worst case, held the ACC back at
-    short gaps in the wet perception's noise; docs/notebook/learned_acc.md), and, once that exceeds
-    ``lead_brake``, no less while the lead's speed still falls, nor after one rise that leaves it more than
-    ``lead_brake`` times the period below its speed before the braking (in the wet one misread frame
-    reads a lead braking hard as speeding up)."""
+    """The shield's assumptions (docs/reference/shield.md): the lead brakes no harder than ``lead_brake``,
+    no harder than ``dark_decel`` without lighting its brake lights (the world's threshold), and speeds up
+    no faster than ``lead_accel`` (m/s^2); each perceived distance reads the lead at most
+    ``distance_error`` (m) off, and beyond ``error_from`` m ``error_growth`` more per m, so the lead's
+    speed read from two of them a span apart is at most their errors over the span off. ``brake``: the
+    deceleration (m/s^2) the ego brakes at after the next hold (its hardest action). ``margin``: m kept
+    at the worst case's closest approach; ``standstill``: m kept where both have stopped, behind a lead
+    seen braking or slower than ``crawl`` (m/s) — one the ego is about to stop behind, at a distance the
+    ACC reads well. An ego that stopped within ``standstill + resume`` of the lead waits until it sees
+    the lead that far again, driving away, its brake lights dark."""
 
     enabled: bool = True
-    standstill: float = 5.0
-    margin: float = 2.0  # m kept to a lead that drives on, where perception is what the ACC trained on
-    lead_brake: float = 1.5  # m/s^2 a lead driving on may start braking at before the next decision
+    lead_brake: float = 3.0
+    lead_accel: float = 2.0
+    dark_decel: float = 0.5
+    distance_error: float = 0.3
+    error_from: float = 15.0
+    error_growth: float = 0.2
     brake: float = 3.5
-    lead_accel: float = 1.0  # m/s^2: how fast the shield lets its estimate of the lead's speed rise
-    slack: float = 0.5  # m: perception noise allowed above the distance the last estimate predicts
-    resume: float = 4.0  # m beyond ``standstill`` the lead must be seen before a stopped ego drives on
-    crawl: float = 3.0  # m/s: a lead slower than this is one the ego may have to stop behind
-    blind: float = 6.5  # m: closer than this (the ACC trained from 0.8 s at 8 m/s) it is dead-reckoned
-    reckon: float = 5.0  # s of dead reckoning at most, unless the ego stopped
-    onset: float = 1.5  # the measured braking times this is what the shield assumes
+    margin: float = 0.5
+    standstill: float = 6.0
+    crawl: float = 3.0
+    resume: float = 3.0
+
+    def error(self, distance: float) -> float:
+        """The most a perceived ``distance`` may be off (m): ``distance_error``, and beyond ``error_from``
+        m ``error_growth`` more per m (a far lead is a few pixels)."""
+        return self.distance_error + self.error_growth * max(distance - self.error_from, 0.0)
 
     def __post_init__(self) -> None:
         for key in [f.name for f in fields(self) if f.name != "enabled"]:
@@ -59,125 +66,156 @@ class ShieldConfig:
                 raise ValueError(f"acc shield {key} must be a finite number > 0, got {value}")
 
 
+_HORIZON_STEP = 0.05  # s between the instants the worst case's gap is checked at
+
+
 def _travel(speed: float, accel: float, duration: float) -> tuple[float, float]:
     """Distance and end speed over ``duration`` at constant ``accel``, stopping at zero speed."""
     if accel < 0 and speed + accel * duration < 0:
-        stop = speed / -accel
-        return speed * stop / 2, 0.0
+        return speed * speed / (-2 * accel), 0.0
     return speed * duration + accel * duration**2 / 2, speed + accel * duration
 
 
-def _stopping(speed: float, decel: float) -> float:
-    return speed * speed / (2 * decel) if decel > 0 else math.inf
+def worst_case_gaps(
+    distance: float,
+    speed: float,
+    accelerations: np.ndarray,
+    lead_speed: float,
+    config: ShieldConfig,
+    period: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per action: the smallest gap (m) while the ego holds it for ``period`` and then brakes at
+    ``config.brake`` to a stop, behind a lead that brakes from ``lead_speed`` at ``config.lead_brake``
+    from now on; and the gap once both stand still."""
+    c = config
+    stop = period + (speed + max(accelerations.max(), 0.0) * period) / c.brake
+    t = np.arange(0.0, max(stop, lead_speed / c.lead_brake) + _HORIZON_STEP, _HORIZON_STEP)[None, :]
+    a = accelerations[:, None]
+    # the ego: constant ``a`` (stopping at zero speed) for the hold, then ``brake`` to a stop
+    hold_stop = np.where(a < 0, np.minimum(period, speed / np.maximum(-a, 1e-9)), period)
+    th = np.minimum(t, hold_stop)
+    x_hold = speed * th + a * th**2 / 2
+    v_hold = np.maximum(speed + a * hold_stop, 0.0)
+    x_end = speed * hold_stop + a * hold_stop**2 / 2
+    tb = np.clip(t - period, 0.0, v_hold / c.brake)
+    ego = np.where(t <= period, x_hold, x_end + v_hold * tb - c.brake * tb**2 / 2)
+    tl = np.minimum(t, lead_speed / c.lead_brake)
+    lead = lead_speed * tl - c.lead_brake * tl**2 / 2
+    gaps = distance + lead - ego
+    return gaps.min(axis=1), gaps[:, -1]
 
 
 class PerceivedDistanceShield:
     """Keeps, one decision ahead, room to stop behind the lead as the ACC perceives it."""
 
     def __init__(self, accelerations: Sequence[float], period: float, config: ShieldConfig) -> None:
-        self.accelerations = tuple(float(a) for a in accelerations)
+        self.accelerations = np.asarray(accelerations, dtype=np.float64)
         self.period, self.config = float(period), config
         self.interventions = 0
         self.reset()
 
     def reset(self) -> None:
-        self._previous: tuple[float, float] | None = None  # (trusted distance, ego speed)
-        self._lead_speed: float | None = None
-        self._lead_decel = 0.0
-        self._assumed = 0.0  # the braking assumed at the last decision
-        self._braking_from = 0.0  # the lead's speed before it was last seen braking harder than lead_brake
-        self._rises = 0  # decisions in a row its speed rose since then
-        self._reckoned = 0.0  # s of dead reckoning in a row
+        self._positions: list[float] = []  # the lead's perceived position (ego odometry + distance)
+        self._dark: list[bool] = []  # whether each of those frames surely showed no brake lights
+        self._lit: list[bool] = []  # whether each surely showed them lit
+        self._errors: list[float] = []  # the most each of those perceived distances may be off
+        self._raw: list[float] = []  # the last perceived distances as read
+        self._odometry = 0.0
+        self._speed: float | None = None  # the ego's speed at the last decision
+        self._lead_speed = 0.0  # the lead's mean speed over the last window
+        self._bound = 0.0  # the lower bound on its speed at the last decision
         self._stopped = False
-        self._measured = False  # whether the lead's speed estimate came from two frames, not a guess
         self._time: float | None = None
 
-    def safe(self, action: int, distance: float, speed: float, lead_speed: float, lead_decel: float) -> bool:
-        """Whether, after holding ``action`` one period behind a lead that brakes to a stop at
-        ``lead_decel`` or at ``lead_brake`` (it may start braking now; the ACC sees it one decision
-        late), the ego is still ``margin`` behind it and can still stop ``keep`` metres behind it:
-        ``standstill`` behind a lead seen braking harder than ``lead_brake`` or slow, where the ACC will
-        see it close, else ``margin``."""
-        c = self.config
-        decel = max(lead_decel, c.lead_brake)
-        ego_travel, ego_speed = _travel(speed, self.accelerations[action], self.period)
-        lead_travel, lead_end = _travel(lead_speed, -decel, self.period)
-        gap = distance + lead_travel - ego_travel
-        room = gap + _stopping(lead_end, decel) - _stopping(ego_speed, c.brake)
-        keep = c.standstill if lead_decel > c.lead_brake or lead_speed < c.crawl else c.margin
-        return gap >= c.margin and room >= keep
-
-    def choose(self, q_values: np.ndarray, distance: float, speed: float, time: float | None = None) -> int:
+    def choose(
+        self,
+        q_values: np.ndarray,
+        distance: float,
+        speed: float,
+        time: float | None = None,
+        brake_lights: bool | None = None,
+    ) -> int:
         """The greedy action if it is safe, else the best-ranked safe one, else the hardest brake.
-        ``time`` (s, the world's clock): a decision that is not one period after the last starts the
-        estimate afresh — a new episode, or a driver who drove in between, however briefly (the ego's
-        speed then says nothing of the lead's)."""
+        ``brake_lights``: whether the ACC reads them lit, dark, or cannot tell (None: the lead may be
+        braking, but no braking onset is inferred from it). ``time`` (s, the world's clock): a decision
+        that is not one period after the last starts the estimate afresh — a new episode, or a driver
+        who drove in between."""
         if time is not None:
             if self._time is not None and abs(time - self._time - self.period) > 1e-6:
                 self.reset()
             self._time = time
-        distance, lead_speed, lead_decel = self._estimate(distance, speed)
-        hardest = int(np.argmin(self.accelerations))
-        c = self.config
-        if speed < 0.5 and distance < c.standstill + c.resume:
+        trusted, lead_speed = self.estimate(distance, speed, brake_lights)
+        c, hardest = self.config, int(np.argmin(self.accelerations))
+        # a stopped ego drives on once it sees the lead far enough, its brake lights surely dark: the image
+        # of a lead close in reads it far, and its lights as neither lit nor dark
+        if speed < 0.5 and trusted < c.standstill + c.resume:
             self._stopped = True
-        if self._stopped:
-            if distance < c.standstill + c.resume:
-                self.interventions += 1
-                return hardest
+        elif self._stopped and trusted >= c.standstill + c.resume and brake_lights is False and self._away():
             self._stopped = False
         ranked = [int(a) for a in np.argsort(-np.asarray(q_values, dtype=np.float64), kind="stable")]
-        for action in ranked:
-            if self.safe(action, distance, speed, lead_speed, lead_decel):
-                if action != ranked[0]:
-                    self.interventions += 1
-                return action
-        self.interventions += 1
+        if not self._stopped:
+            closest, final = worst_case_gaps(trusted, speed, self.accelerations, lead_speed, c, self.period)
+            keep = c.standstill if lead_speed < c.crawl or self._lit[-1] else c.margin
+            for action in ranked:
+                if closest[action] >= c.margin and final[action] >= keep:
+                    self.interventions += action != ranked[0]
+                    return action
+        self.interventions += ranked[0] != hardest
         return hardest
 
-    def _estimate(self, perceived: float, speed: float) -> tuple[float, float, float]:
-        """The distance trusted, the lead's speed now and its braking. The lead's mean speed over the last
-        period is the mean ego speed plus the rate at which the trusted distance opened; its braking, how
-        that mean fell. Quick to believe the lead brakes, slow to believe it pulls away: the estimate may
-        rise by ``lead_accel`` times the period at most, and the distance only as far as that allows. Closer
-        than ``blind``, or behind a lead slower than ``crawl``, the lead is taken to go on braking as it was
-        (dead reckoning) for up to ``reckon`` seconds, and for good once the ego stopped there."""
-        if self._previous is None:  # the first frame: assume steady following, a guess, not a measurement
-            self._previous, self._lead_speed = (perceived, speed), speed
-            return perceived, speed, 0.0
+    def _away(self) -> bool:
+        """Whether the perceived distance grew at each of the last two decisions: a lead driving away,
+        not one misread far once or read at one wrong distance while both stand."""
+        r = self._raw
+        return len(r) == 3 and r[0] < r[1] < r[2]
+
+    def estimate(self, perceived: float, speed: float, brake_lights: bool | None) -> tuple[float, float]:
+        """The distance trusted (perceived less its error, and no farther than a lead could have pulled
+        away) and the lower bound on the lead's speed now. ``brake_lights`` None: the frame may show
+        them lit."""
         c, period = self.config, self.period
-        (last_distance, last_speed), before = self._previous, self._lead_speed
-        mean_ego = (speed + last_speed) / 2
-        # dead reckoning where the image is no measurement: closer than the ACC ever learnt to read a
-        # distance, or behind a lead slow enough to stop behind (the ego is about to come close), for at
-        # most ``reckon`` seconds unless the ego stopped there
-        near = last_distance < c.blind or before < c.crawl
-        self._reckoned = self._reckoned + period if near else 0.0
-        near = near and (self._reckoned <= c.reckon or self._stopped)
-        # a lead seen braking goes on braking; out there, it may pull away ``lead_accel`` fast
-        ceiling = max(before - self._lead_decel * period, 0.0) if near else before + c.lead_accel * period
-        distance = min(perceived, last_distance + (ceiling - mean_ego) * period + (0.0 if near else c.slack))
-        lead_speed = min(max(mean_ego + (distance - last_distance) / period, 0.0), ceiling)
-        # braking is a change between two measured speeds: after a hand-back the ego may still be closing
-        # in, and the first frame's guess (steady following) would read as a lead braking
-        lead_decel = max((before - lead_speed) / period, 0.0) if lead_speed > 0 and self._measured else 0.0
-        self._previous, self._lead_speed, self._lead_decel = (distance, speed), lead_speed, lead_decel
-        self._measured = True
-        # a drop between two mean speeds is the braking itself once it goes on, but half of it where the
-        # lead began braking at the last decision (its mean then falls by half the braking): the shield
-        # takes ``onset`` times it, the lead's speed now that much lower
-        assumed = c.onset * lead_decel
-        # a lead seen braking harder than ``lead_brake`` is taken to go on braking so while its speed
-        # still falls, and after a rise too until its speed has come back to within ``lead_brake`` times
-        # the period of where the braking began (a misread frame) or rose at two decisions in a row (a lead
-        # driving on): one noisy frame that reads it slower or faster does not let the ACC accelerate
-        if self._assumed > c.lead_brake:
-            rising = lead_speed >= before
-            self._rises = self._rises + 1 if rising else 0
-            recovered = lead_speed >= self._braking_from - c.lead_brake * period
-            if not rising or (not recovered and self._rises < 2):
-                assumed = max(assumed, self._assumed)
-        elif assumed > c.lead_brake:
-            self._braking_from, self._rises = before, 0
-        self._assumed = assumed
-        return distance, max(lead_speed - assumed * period / 2, 0.0), assumed
+        dark, lit = brake_lights is False, brake_lights is True
+        self._raw = [*self._raw, perceived][-3:]
+        if self._speed is None:  # the first frame: steady following is a guess, not a measurement
+            self._speed, self._positions, self._dark, self._lit = speed, [perceived], [dark], [lit]
+            self._errors = [c.error(perceived)]
+            self._lead_speed, self._bound = speed, speed
+            return max(perceived - self._errors[0], 0.0), speed
+        self._odometry += (self._speed + speed) / 2 * period
+        self._speed = speed
+        # a lead speeding up from its last estimate at ``lead_accel`` gets no farther than this, and one that
+        # shows brake lights does not speed up: one frame read far is not a lead driving off
+        speeding = 0.0 if brake_lights else c.lead_accel * period**2 / 2
+        farthest = self._positions[-1] + self._lead_speed * period + speeding
+        slack = 2 * c.error(farthest - self._odometry)  # the error where the lead can be, not where read
+        position = min(self._odometry + perceived, farthest + slack)
+        error = c.error(position - self._odometry)
+        self._positions = [*self._positions, position][-3:]
+        self._errors, self._dark = [*self._errors, error][-3:], [*self._dark, dark][-3:]
+        self._lit = [*self._lit, lit][-3:]
+        p, errors = self._positions, self._errors
+        # the lead's mean speed over a window is its speed at the window's middle; since then it may have
+        # slowed at ``dark_decel`` (no frame in the window may show brake lights) or at ``lead_brake``; the
+        # window's ends are each read at most their error off
+        spans = [k for k in (1, 2) if len(p) > k]
+        rates = [(p[-1] - p[-1 - k]) / (k * period) for k in spans]
+        self._lead_speed = max(rates[-1], 0.0)
+        braking = self._lit[-1] or self._lit[-2]
+        unsure = not braking and not (self._dark[-1] and self._dark[-2])
+        slowing = c.lead_brake if braking or unsure else c.dark_decel
+        # two frames a period apart react to a lead that began to brake; three, two periods apart, are
+        # not fooled by one frame read far: behind a lead that may brake the bound is the lower of both
+        bounds = [
+            rate - (errors[-1] + errors[-1 - k]) / (k * period) - slowing * k * period / 2
+            for rate, k in zip(rates, spans, strict=True)
+        ]
+        bound = min(bounds) if braking else bounds[0] if unsure else bounds[-1]
+        trusted = position - self._odometry - error
+        if braking and not self._lit[-2]:  # the first frame that shows the lights: no more than braking
+            travel, _ = _travel(self._bound, -c.lead_brake, period)  # so from the last bound allows
+            reckoned = p[-2] - errors[-2] + travel - self._odometry
+            bound, trusted = min(bound, self._bound - c.lead_brake * period), min(trusted, reckoned)
+        elif braking:  # while it brakes it slows no more than ``lead_brake`` from the last bound
+            bound = max(bound, self._bound - c.lead_brake * period)
+        self._bound = max(bound, 0.0)
+        return max(trusted, 0.0), self._bound

@@ -26,7 +26,7 @@ from scipy import stats
 from dqn_btom.controllers import DiscreteClassicalACC
 from dqn_btom.envs import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import ShieldedACC
-from dqn_btom.envs.acc_shield import ShieldConfig
+from dqn_btom.envs.acc_shield import ShieldConfig, worst_case_gaps
 from dqn_btom.world import LeadProfile
 
 FLOOR_SHARE = 0.5  # drives at the set gap's floor
@@ -94,8 +94,13 @@ class DriveRecord:
     jerk: float = 0.0  # sum of |change of acceleration| per physics step, then per second of driving
     accel: float = 0.0  # the last physics step's acceleration (from the speed change), for the jerk
     interventions: int = 0
+    unsafe_by_bound: int = 0  # decisions whose action the shield's rule, on the true state, calls unsafe
     perception_errors: list[float] = field(default_factory=list)  # perceived minus true distance (m)
     true_distances: list[float] = field(default_factory=list)  # the true distance at each of them (m)
+    braking_frames: int = 0  # decisions at which the frame showed the lead braking
+    lights_missed: int = 0  # of those, the ones the ACC did not see lit (dark or unsure)
+    lights_false: int = 0  # decisions at which it saw lights the frame did not show
+    lights_unsure: int = 0  # decisions at which it could not tell
     trace: list[dict[str, float]] | None = None
 
 
@@ -133,19 +138,26 @@ class ShieldedLearnedACC:
             shielded, before = self._shields[i], self._shields[i].shield.interventions
             actions.append(shielded.decide(q_values, aux, float(obs["speed"][0]), envs[i].world.time))
             records[i].interventions += shielded.shield.interventions - before
-            true = envs[i].world.distance
-            records[i].perception_errors.append(ShieldedACC.perceived_distance(aux) - true)
-            records[i].true_distances.append(true)
+            world, record = envs[i].world, records[i]
+            record.perception_errors.append(ShieldedACC.perceived_distance(aux) - world.distance)
+            record.true_distances.append(world.distance)
+            seen = ShieldedACC.brake_lights(aux)  # the drives render the lights as the lead brakes
+            record.braking_frames += world.lead_braking
+            record.lights_missed += world.lead_braking and seen is not True
+            record.lights_false += seen is True and not world.lead_braking
+            record.lights_unsure += seen is None
         return actions
 
 
 class ClassicalOnActions:
-    """The true-state constant-time-gap controller on the ACC's own discrete actions and period."""
+    """The true-state constant-time-gap controller on the ACC's own discrete actions and period; each
+    decision is also checked against the shield's rule on the true state (``unsafe_by_bound``)."""
 
     looks = False
 
-    def __init__(self, config: ACCConfig) -> None:
+    def __init__(self, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
         self.policy = DiscreteClassicalACC(config.accelerations, period=config.decision_period)
+        self.config, self.shield = config, shield or ShieldConfig()
 
     def reset(self, count: int) -> None:
         pass
@@ -157,9 +169,18 @@ class ClassicalOnActions:
         for i in slots:
             w = envs[i].world
             obs = {"speed": np.array([w.ego_speed]), "set_gap": np.array([envs[i].set_gap])}
-            actions.append(self.policy.act(obs, {"distance": w.distance, "lead_speed": w.lead_speed,
-                                                 "lead_accel": w.lead_accel}))  # fmt: skip
+            action = self.policy.act(obs, {"distance": w.distance, "lead_speed": w.lead_speed,
+                                           "lead_accel": w.lead_accel})  # fmt: skip
+            records[i].unsafe_by_bound += not self._safe(action, w.distance, w.ego_speed, w.lead_speed)
+            actions.append(action)
         return actions
+
+    def _safe(self, action: int, distance: float, speed: float, lead_speed: float) -> bool:
+        """The shield's rule with the true distance and lead speed (no perception error)."""
+        c = self.shield
+        accel = np.array([self.config.accelerations[action]])
+        closest, _ = worst_case_gaps(distance, speed, accel, lead_speed, c, self.config.decision_period)
+        return bool(closest[0] >= c.margin)
 
 
 def _start(env: ACCEnv, start: DriveStart) -> None:
@@ -235,18 +256,20 @@ def upper_bound(events: int, trials: int, confidence: float = 0.95) -> float:
     return 1.0 if events >= trials else float(stats.beta.ppf(confidence, events + 1, trials - events))
 
 
-# true distances the perception error is reported by: the shield's dead reckoning below 6.5 m (its
-# ``blind``), following at the floor, at the set gaps most drivers choose, and far
+# true distances the perception error is reported by: closer than the ACC trained at (0.8 s at 8 m/s),
+# following at the floor, at the set gaps most drivers choose, and far
 DISTANCE_BANDS = ((0.0, 6.5), (6.5, 15.0), (15.0, 30.0), (30.0, math.inf))
 
 
-def _tails(errors: np.ndarray) -> dict[str, float | int | None]:
+def _tails(errors: np.ndarray, bounds: np.ndarray | None) -> dict[str, float | int | None]:
     """The perceived distance's error (perceived minus true, m): its size and its dangerous side's tail
-    (read farther than it is), tails included."""
+    (read farther than it is), tails included, and the share of decisions it exceeded ``bounds`` at."""
     if errors.size == 0:
         return {"decisions": 0}
     size = np.abs(errors)
+    beyond = {} if bounds is None else {"beyond_bound": float(np.mean(size > bounds))}
     return {
+        **beyond,
         "decisions": int(errors.size),
         "abs_p50": float(np.percentile(size, 50)),
         "abs_p95": float(np.percentile(size, 95)),
@@ -257,9 +280,10 @@ def _tails(errors: np.ndarray) -> dict[str, float | int | None]:
     }
 
 
-def summarise(records: Sequence[DriveRecord]) -> dict[str, Any]:
+def summarise(records: Sequence[DriveRecord], shield: ShieldConfig | None = None) -> dict[str, Any]:
     """Per-drive records to the campaign's numbers: collisions with their bound, closest approach,
-    braking, comfort, shield interventions and the perceived distance's error (tails included)."""
+    braking, comfort, shield interventions, the perceived distance's error (tails included, and how often
+    it exceeded what ``shield`` assumes at that distance) and the brake lights the ACC missed or imagined."""
     collisions = sum(r.collided for r in records)
     ttc = np.array([r.min_ttc for r in records])
     errors = np.concatenate([np.asarray(r.perception_errors, float) for r in records]) if records else []
@@ -275,11 +299,24 @@ def summarise(records: Sequence[DriveRecord]) -> dict[str, Any]:
         "hardest_braking": float(min(r.hardest_braking for r in records)),
         "mean_abs_jerk": float(np.mean([r.jerk for r in records])),
         "interventions_per_drive": float(np.mean([r.interventions for r in records])),
+        "unsafe_by_bound_per_drive": float(np.mean([r.unsafe_by_bound for r in records])),
     }
     if len(errors):
         truth = np.concatenate([np.asarray(r.true_distances, float) for r in records])
-        out["perception"] = {**_tails(np.asarray(errors)), "by_distance": {
-            f"{low:g}-{high:g} m": _tails(np.asarray(errors)[(truth >= low) & (truth < high)])
+        errors = np.asarray(errors)
+        bounds = None if shield is None else np.array([shield.error(d) for d in truth])
+        out["perception"] = {**_tails(errors, bounds), "by_distance": {
+            f"{low:g}-{high:g} m": _tails(errors[(truth >= low) & (truth < high)],
+                                          None if bounds is None else bounds[(truth >= low) & (truth < high)])
             for low, high in DISTANCE_BANDS
         }}  # fmt: skip
+        braking = sum(r.braking_frames for r in records)
+        decisions = len(errors)
+        out["brake_lights"] = {
+            "braking_decisions": int(braking),
+            "missed": int(sum(r.lights_missed for r in records)),
+            "false_alarms": int(sum(r.lights_false for r in records)),
+            "unsure": int(sum(r.lights_unsure for r in records)),
+            "dark_decisions": int(decisions - braking),
+        }
     return out

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from dqn_btom.envs import ACCEnv
+from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET
 from dqn_btom.world import Zone
 
 TRACKING = {"reward": {"gap_tracking": 60.0, "scale": 0.01}, "initial_gap_range": [0.6, 8.0]}
@@ -50,16 +51,29 @@ def test_batch_terms_classify_zones_as_the_world_does():
     assert [Zone(int(z)) for z in zones] == [env.config.world.zones.classify(float(g)) for g in gaps]
 
 
-def test_aux_targets_are_the_gap_distance_closing_speed_and_gap_error():
+def test_aux_targets_are_the_gap_distance_closing_speed_gap_error_and_brake_lights():
     env = ACCEnv(TRACKING)
     for _, info in random_steps(env, 100, seed=3):
-        gap, log_gap, distance, closing, error = info["aux_targets"]
+        gap, log_gap, distance, closing, error, lights = info["aux_targets"]
+        assert lights == BRAKE_LIGHT_TARGET * (info["lead_accel"] < -env.config.world.brake_light_threshold)
         assert gap == pytest.approx(min(info["gap"], 10.0), rel=1e-5)
         assert log_gap == pytest.approx(math.log(min(max(info["gap"], 0.1), 10.0)), rel=1e-5, abs=1e-6)
         assert distance == pytest.approx(min(info["distance"], 200.0) / 50.0, rel=1e-5)
         assert closing == pytest.approx((info["lead_speed"] - info["ego_speed"]) / 5.0, rel=1e-5, abs=1e-6)
         assert error == pytest.approx(min(max(info["gap"] - info["set_gap"], -5.0), 5.0), rel=1e-5, abs=1e-6)
     assert len(ACCEnv.AUX_TARGETS) == len(info["aux_targets"])
+
+
+def test_the_brake_light_target_is_what_the_frame_shows_lit_ones_drawn_at_random_included():
+    # brake_light_share lights them whether or not the lead brakes: the target follows the frame
+    env = ACCEnv({**TRACKING, "brake_light_share": 0.5})
+    lit = []
+    for _, info in random_steps(env, 60, seed=4):
+        lights = info["aux_targets"][ACCEnv.AUX_TARGETS.index("brake_lights")]
+        braking = info["lead_accel"] < -env.config.world.brake_light_threshold
+        assert lights == BRAKE_LIGHT_TARGET or not braking
+        lit.append(lights > 0)
+    assert 0.2 < np.mean(lit) < 0.8
 
 
 def test_lead_mix_draws_each_listed_profile_and_start_times_from_the_range():

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from dqn_btom.envs import ACCConfig, ACCEnv
+from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET
 from dqn_btom.envs.acc_policies import ShieldedACC
 from dqn_btom.envs.acc_shield import ShieldConfig
 from dqn_btom.pipeline.evaluate import lead_safety
@@ -15,7 +16,8 @@ CONFIG = ACCConfig(world=WorldConfig(camera=CameraConfig(height=16, width=32)), 
 
 class PerfectPerception:
     """A stand-in for a trained ACC: Q-values that always want the hardest acceleration, and an
-    auxiliary head that reads the true distance (the env it watches), scaled as ACC-v0's targets are."""
+    auxiliary head that reads the true distance and brake lights (the env it watches), scaled as ACC-v0's
+    targets are."""
 
     aux_outputs = len(ACCEnv.AUX_TARGETS)
 
@@ -27,6 +29,7 @@ class PerfectPerception:
         self.calls += 1
         aux = np.zeros(self.aux_outputs, np.float32)
         aux[ACCEnv.AUX_TARGETS.index("distance_50m")] = self.env.world.distance / 50.0
+        aux[ACCEnv.AUX_TARGETS.index("brake_lights")] = BRAKE_LIGHT_TARGET * self.env.world.lead_braking
         return np.asarray(CONFIG.accelerations), aux
 
 
@@ -57,5 +60,20 @@ def test_an_acc_without_an_affordance_head_is_refused_in_one_line():
     class NoHead:
         aux_outputs = 0
 
-    with pytest.raises(ValueError, match="no affordance head of 5 outputs.*acc_shield.enabled=false"):
+    with pytest.raises(ValueError, match="no affordance head of 6 outputs.*acc_shield.enabled=false"):
         ShieldedACC(NoHead(), CONFIG)
+
+
+def test_the_brake_lights_are_read_from_their_output_and_assumed_lit_by_an_acc_without_it():
+    aux = np.zeros(len(ACCEnv.AUX_TARGETS))
+    assert ShieldedACC.brake_lights(aux) is False
+    aux[ACCEnv.AUX_TARGETS.index("brake_lights")] = 0.5 * BRAKE_LIGHT_TARGET
+    assert ShieldedACC.brake_lights(aux) is None  # it cannot tell
+    aux[ACCEnv.AUX_TARGETS.index("brake_lights")] = 0.9 * BRAKE_LIGHT_TARGET
+    assert ShieldedACC.brake_lights(aux) is True
+    assert ShieldedACC.brake_lights(aux[:-1]) is True  # trained before the brake-light affordance
+
+    class Older:
+        aux_outputs = len(ACCEnv.AUX_TARGETS) - 1
+
+    assert ShieldedACC.fits(Older())

@@ -73,6 +73,20 @@ def test_the_classical_controller_follows_a_constant_lead_without_coming_close()
     assert summary["min_distance"] > 2.0 and summary["hardest_braking"] >= -3.5 - 1e-9
 
 
+def test_the_classical_controllers_decisions_are_checked_against_the_shields_rule_on_the_true_state():
+    # roomy following behind a constant lead is safe by the rule; 1.2 s at 12 m/s behind hard_braking,
+    # which stops at 5 m/s^2, is not once it brakes (the rule assumes 3 m/s^2, read from the true speed)
+    roomy = DriveStart(set_gap=3.0, gap=3.0, ego_speed=8.0, start_time=0.0, seed=0)
+    config = _config()
+    (record,) = run_drives(config, ClassicalOnActions(config), [roomy])
+    assert record.unsafe_by_bound == 0
+    config = _config("hard_braking")
+    tight = DriveStart(set_gap=1.2, gap=1.2, ego_speed=12.0, start_time=9.0, seed=0)
+    (record,) = run_drives(config, ClassicalOnActions(config), [tight])
+    assert record.unsafe_by_bound > 0
+    assert summarise([record])["unsafe_by_bound_per_drive"] == record.unsafe_by_bound
+
+
 class _Accelerates:
     """A learned ACC that always wants the hardest acceleration and perceives the lead 25 m ahead."""
 
@@ -94,8 +108,11 @@ def test_each_physics_step_is_watched_and_the_perceived_distance_is_recorded_aga
     (shielded,) = run_drives(config, ShieldedLearnedACC(_Accelerates(), config), [start], trace=True)
     for row, error in zip(shielded.trace, shielded.perception_errors, strict=True):
         assert error == pytest.approx(25.0 - row["distance"])
-    # a lead perceived at a steady 25 m looks safe to the shield: it cannot save an ACC it is lied to about
-    assert shielded.collided and shielded.interventions == 0
+    # a lead perceived at a steady 25 m, never braking: the shield cannot save an ACC it is lied to about,
+    # and every braking frame counts as a missed brake light
+    assert shielded.collided
+    assert shielded.braking_frames > 0 and shielded.lights_missed == shielded.braking_frames
+    assert shielded.lights_false == 0
 
 
 class _Unshielded:

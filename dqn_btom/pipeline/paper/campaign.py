@@ -93,7 +93,7 @@ def campaign_cell(
         starts = draw_starts(config, load_lead_profile(spec), drives, seed_of)
         out[name] = {"learned": run_drives(config, ShieldedLearnedACC(agent, config, plan.shield), starts)}
         if classical:
-            out[name]["classical"] = run_drives(config, ClassicalOnActions(config), starts)
+            out[name]["classical"] = run_drives(config, ClassicalOnActions(config, plan.shield), starts)
     return out
 
 
@@ -144,14 +144,15 @@ def campaign(grid: Grid, root: Path, plan: Campaign) -> dict[str, Any]:
             row: dict[str, Any] = {}
             for who in ("learned", "classical"):
                 drives = {s: by_cell[(weather, s)][lead][who] for s in grid.seeds}
-                row[who] = summarise([r for s in grid.seeds for r in drives[s]])
+                row[who] = summarise([r for s in grid.seeds for r in drives[s]], plan.shield)
                 row[who]["per_seed_collisions"] = {str(s): sum(r.collided for r in drives[s]) for s in drives}
             table[f"{lead}/{weather}"] = row
     closest = {w: _closest(grid, plan, bests, by_cell, w) for w in grid.weathers}
     perception = {}  # every decision of every lead and seed: the error's tails by true distance
     for w in grid.weathers:
         learned = [r for s in grid.seeds for lead in plan.leads for r in by_cell[(w, s)][lead]["learned"]]
-        perception[w] = summarise(learned)["perception"]
+        found = summarise(learned, plan.shield)
+        perception[w] = {**found["perception"], "brake_lights": found.get("brake_lights")}
     return {"cells": table, "perception": perception, "closest": closest, "shield": asdict(plan.shield)}
 
 

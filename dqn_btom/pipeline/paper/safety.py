@@ -36,8 +36,8 @@ def markdown(result: dict[str, Any]) -> list[str]:
     lines = [
         "| lead | weather | drives | learned ACC + shield: collisions (per seed) | 95% upper bound | "
         "closest (m) | min TTC (s) | hardest braking (m/s²) | mean jerk (m/s³) | shield / drive | "
-        "classical: collisions | closest (m) | met |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "classical: collisions | closest (m) | unsafe by the rule / drive | met |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, row in cells.items():
         lead, weather = key.split("/")
@@ -47,7 +47,8 @@ def markdown(result: dict[str, Any]) -> list[str]:
             f"| {lead} | {weather} | {a['drives']} | {a['collisions']} ({per_seed}) | "
             f"{a['collision_rate_upper95']:.2%} | {_num(a['min_distance'])} | {_num(a['min_ttc'])} | "
             f"{a['hardest_braking']:.2f} | {a['mean_abs_jerk']:.2f} | {a['interventions_per_drive']:.2f} | "
-            f"{c['collisions']} | {_num(c['min_distance'])} | {'yes' if target_met(row) else '**no**'} |"
+            f"{c['collisions']} | {_num(c['min_distance'])} | {c.get('unsafe_by_bound_per_drive', 0):.2f} | "
+            f"{'yes' if target_met(row) else '**no**'} |"
         )
     lines += [
         "",
@@ -56,16 +57,31 @@ def markdown(result: dict[str, Any]) -> list[str]:
         "must bound; under: read nearer):",
         "",
         "| weather | true distance | decisions | abs p50 | abs p95 | abs p99 | over p99 | over max | "
-        "under max |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "under max | beyond what the shield assumes there |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for weather, found in result["perception"].items():
         for band, p in {"all": found, **found["by_distance"]}.items():
             if p["decisions"]:
+                beyond = f"{p['beyond_bound']:.1%}" if "beyond_bound" in p else "—"
                 lines.append(
                     f"| {weather} | {band} | {p['decisions']} | {p['abs_p50']:.2f} | {p['abs_p95']:.2f} | "
-                    f"{p['abs_p99']:.2f} | {p['over_p99']:.2f} | {p['over_max']:.2f} | {p['under_max']:.2f} |"
+                    f"{p['abs_p99']:.2f} | {p['over_p99']:.2f} | {p['over_max']:.2f} | {p['under_max']:.2f} "
+                    f"| {beyond} |"
                 )
+    lights = {w: f.get("brake_lights") for w, f in result["perception"].items() if f.get("brake_lights")}
+    if lights:
+        lines += [
+            "",
+            "The lead's brake lights as the ACC's affordance head reads them, at every decision:",
+            "",
+            "| weather | decisions behind a braking lead | not seen lit | behind a lead not braking | "
+            "seen lit | could not tell (any lead) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for weather, b in lights.items():
+            lines.append(f"| {weather} | {b['braking_decisions']} | {b['missed']} | {b['dark_decisions']} | "
+                         f"{b['false_alarms']} | {b.get('unsure', 0)} |")  # fmt: skip
     return lines
 
 
