@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import sys
@@ -309,8 +310,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--only", nargs="*", choices=sorted(BENCHMARKS), help="run only these groups")
     parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per benchmark line")
     args = parser.parse_args(argv)
-    if args.seconds <= 0:
-        parser.exit(2, "dqn-btom-bench: error: --seconds must be positive\n")
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        parser.exit(2, f"dqn-btom-bench: error: --seconds must be a finite number > 0, got {args.seconds}\n")
     cv2.setNumThreads(1)  # the world's goals are per core; OpenCV's thread pool only adds overhead here
     machine = _machine()
     for group in args.only or sorted(BENCHMARKS):

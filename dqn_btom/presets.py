@@ -22,25 +22,93 @@ CONF_DIR = Path(__file__).resolve().parent / "conf"
 T = TypeVar("T")
 
 
+# folders a user added (``add_config_dir``): each holds ``<group>/<name>.yaml`` like ``conf/``, found first
+_USER_DIRS: list[Path] = []
+
+
+def add_config_dir(folder: str | Path) -> None:
+    """Find presets by name in ``folder`` too (``folder/weather/dusk.yaml`` is ``weather="dusk"``), before
+    the package's own: what ``--config-dir`` does for the command lines, for Python."""
+    path = Path(folder).resolve()
+    if not path.is_dir():
+        raise ValueError(f"config dir {folder} is not a folder")
+    if path not in _USER_DIRS:
+        _USER_DIRS.insert(0, path)
+
+
+def _folders(group: str) -> list[Path]:
+    return [d / group for d in _USER_DIRS] + [CONF_DIR / group]
+
+
 def available(group: str) -> list[str]:
-    """Names of the presets in one group, sorted."""
-    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+    """Names of the presets in one group (the user's folders' and the package's), sorted."""
+    return sorted({p.stem for folder in _folders(group) for p in folder.glob("*.yaml")})
+
+
+def _find(group: str, name_or_path: str, beside: Path | None = None) -> Path:
+    """The YAML file of a preset: a path, or a name looked up beside ``beside`` (a ``defaults:`` entry
+    names a sibling), then in the user's folders, then in the package's."""
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml"):
+        if path.is_file():
+            return path
+    else:
+        folders = ([beside] if beside is not None else []) + _folders(group)
+        for folder in folders:
+            if (folder / f"{name_or_path}.yaml").is_file():
+                return folder / f"{name_or_path}.yaml"
+    valid = ", ".join(available(group))
+    raise ValueError(f"unknown {group} {name_or_path!r}; valid: {valid} (or a path to a .yaml file)")
 
 
 def load_mapping(group: str, name_or_path: str) -> dict[str, Any]:
-    """The raw mapping of a preset given by name (``clear_noon``) or by a path to a YAML file."""
-    path = Path(name_or_path)
-    if path.suffix not in (".yaml", ".yml"):
-        path = CONF_DIR / group / f"{name_or_path}.yaml"
-    if not path.is_file():
-        valid = ", ".join(available(group))
-        raise ValueError(f"unknown {group} {name_or_path!r}; valid: {valid} (or a path to a .yaml file)")
+    """The mapping of a preset given by name (``clear_noon``) or by a path to a YAML file, its
+    ``defaults:`` list resolved as Hydra resolves a group option's: each entry another option of the
+    same group, merged in order, the file's own keys at ``_self_`` (last where it is not listed)."""
+    return _composed(group, _find(group, name_or_path), ())
+
+
+def _composed(group: str, path: Path, seen: tuple[Path, ...]) -> dict[str, Any]:
+    if path.resolve() in seen:
+        raise ValueError(
+            f"{group} preset {path}: its defaults extend it again ({' -> '.join(map(str, seen))})"
+        )
     with path.open() as handle:
-        data = yaml.safe_load(handle) or {}
+        try:
+            data = yaml.safe_load(handle) or {}
+        except yaml.YAMLError as error:
+            raise ValueError(
+                f"{group} preset {path} is not valid YAML: {' '.join(str(error).split())}"
+            ) from None
     if not isinstance(data, dict):
         raise ValueError(f"{group} preset {path} must be a mapping, got {type(data).__name__}")
-    data.pop("defaults", None)  # Hydra's composition list, not a field
-    return data
+    defaults = data.pop("defaults", None) or []
+    how = "a list of names of other " + group + " presets and _self_, e.g. [clear_noon, _self_]"
+    if not isinstance(defaults, list) or not all(isinstance(d, str) for d in defaults):
+        raise ValueError(f"{group} preset {path}: defaults must be {how}, got {defaults!r}")
+    if "_self_" not in defaults:
+        defaults = [*defaults, "_self_"]
+    out: dict[str, Any] = {}
+    for entry in defaults:
+        if entry == "_self_":
+            out = _merged(out, data)
+        elif "/" in entry or entry.startswith(("override ", "optional ")):
+            raise ValueError(f"{group} preset {path}: defaults entry {entry!r} is not supported; write {how}")
+        else:
+            parent = _find(group, entry, beside=path.parent)
+            out = _merged(out, _composed(group, parent, (*seen, path.resolve())))
+    return out
+
+
+def _merged(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
+    """``update`` over ``base``, nested mappings key by key (OmegaConf's merge of two configs)."""
+    out = dict(base)
+    for key, value in update.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _merged(dict(out[key]), value)
+        else:
+            out[key] = value
+    return out
 
 
 def load(cls: type[T], group: str, spec: Any, **overrides: Any) -> T:

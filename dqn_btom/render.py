@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -68,8 +69,11 @@ def render_drive(
     seed: int,
 ) -> dict[str, object]:
     """Drive once and write the MP4 and sample PNGs into ``out_dir``; returns what was written."""
-    if seconds <= 0 or samples < 0 or scale < 1 or set_gap <= 0:
-        raise ValueError("seconds and set_gap must be positive, samples >= 0 and scale >= 1")
+    for key, value in (("--seconds", seconds), ("--set-gap", set_gap)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{key} must be a finite number > 0, got {value}")
+    if samples < 0 or scale < 1:
+        raise ValueError(f"--samples must be >= 0 and --scale >= 1, got {samples} and {scale}")
     config = WorldConfig(lead=lead, weather=weather, camera=CameraConfig(height=height, width=width))
     world = World(config)
     controller = ConstantTimeGapController()

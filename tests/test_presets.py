@@ -2,6 +2,7 @@ import dataclasses
 import importlib
 import math
 import pkgutil
+import re
 import typing
 from dataclasses import dataclass
 
@@ -131,3 +132,71 @@ def test_every_config_in_the_package_refuses_nan_and_inf_in_any_float_field_in_o
                 with pytest.raises(ValueError, match=rf"\b{f.name}\b.*finite") as error:
                     config(**{f.name: bad})
                 assert "\n" not in str(error.value), (config.__name__, f.name)
+
+
+# ------------------------------------------------------------------ a user's own presets (issue 43)
+DUSK = "defaults:\n  - clear_noon  # extended\n  - _self_\nillumination: 0.5\nvisibility: 0.7\n"
+
+
+@pytest.fixture
+def user_conf(tmp_path, monkeypatch):
+    """A user's preset folder: a weather extending the package's, one extending that, a lead; the
+    folders ``add_config_dir`` adds are forgotten after the test."""
+    monkeypatch.setattr(presets, "_USER_DIRS", [])
+    (tmp_path / "weather").mkdir()
+    (tmp_path / "weather" / "dusk.yaml").write_text(DUSK)
+    (tmp_path / "weather" / "dusk_noisy.yaml").write_text("defaults: [dusk]\nnoise_std: 3.0\n")
+    return tmp_path
+
+
+def test_a_presets_defaults_are_resolved_as_hydra_resolves_them(user_conf):
+    from dqn_btom.pipeline import config as builder
+    from dqn_btom.world import load_weather
+
+    by_path = presets.load_mapping("weather", str(user_conf / "weather" / "dusk.yaml"))
+    cfg = builder.compose_config(["weather=dusk", f"hydra.searchpath=[file://{user_conf}]"])
+    by_hydra = builder.resolved(cfg)["weather"]  # with the schema's defaults filled in
+    assert load_weather({**by_path, "name": "dusk"}) == load_weather({**by_hydra, "name": "dusk"})
+    assert (
+        by_path["illumination"] == 0.5
+        and by_path["sky_zenith"] == presets.load_mapping("weather", "clear_noon")["sky_zenith"]
+    )
+
+
+def test_a_users_folder_makes_its_names_work_from_python_as_from_the_command_line(user_conf):
+    from dqn_btom.envs import ACCEnv
+    from dqn_btom.world import load_weather
+
+    with pytest.raises(ValueError, match="unknown weather 'dusk'"):
+        load_weather("dusk")
+    presets.add_config_dir(user_conf)
+    assert "dusk" in presets.available("weather") and "clear_noon" in presets.available("weather")
+    noisy = load_weather("dusk_noisy")  # two levels of defaults, the sibling found beside it
+    assert (noisy.name, noisy.noise_std, noisy.illumination) == ("dusk_noisy", 3.0, 0.5)
+    env = ACCEnv({"world": {"weather": "dusk"}})
+    assert env.world.weather.visibility == 0.7
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("defaults:\n  - /weather/clear_noon\n", "defaults entry '/weather/clear_noon' is not supported"),
+        ("defaults:\n  - override clear_noon\n", "is not supported; write a list of names of other weather"),
+        ("defaults: {clear_noon: true}\n", "defaults must be a list of names of other weather presets"),
+        ("defaults: [nowhere]\n", "unknown weather 'nowhere'"),
+        ("defaults: [loop]\n", "its defaults extend it again"),
+        ("illumination: [unclosed\n", "is not valid YAML"),
+    ],
+)
+def test_a_defaults_list_it_cannot_resolve_is_refused_in_one_line_saying_how_to_write_it(
+    user_conf, text, message
+):
+    (user_conf / "weather" / "loop.yaml").write_text(text)
+    with pytest.raises(ValueError, match=re.escape(message)) as error:
+        presets.load_mapping("weather", str(user_conf / "weather" / "loop.yaml"))
+    assert "\n" not in str(error.value)
+
+
+def test_a_config_dir_that_is_no_folder_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="is not a folder"):
+        presets.add_config_dir(tmp_path / "nowhere")

@@ -20,6 +20,17 @@ checkpoint: null # dqn-btom-eval: the checkpoint to evaluate
 episodes: 20     # dqn-btom-eval: greedy episodes
 
 hydra:
+  help:  # Hydra's own help page, named for our command (its default opens "train is powered by Hydra")
+    app_name: dqn-btom-train
+    header: |
+      dqn-btom-train: train the learned ACC (agent=acc), the ACC assistant (agent=acca) or a DQN on a
+      Gym env (agent=gym). Every run is validated before anything is written; a run folder holds
+      config.yaml, tensorboard/, checkpoints/ and metrics.json. dqn-btom-eval checkpoint=PATH evaluates
+      one; -m sweeps comma-separated values. Guide: docs/guide/usage.md, docs/guide/configuration.md.
+    footer: |
+      Examples: dqn-btom-train agent=acc weather=wet_sunset seed=1
+                dqn-btom-train -m agent=acca driver=aggressive,conservative seed=0,1,2
+      A group's option may come from your own folder: --config-dir DIR with DIR/driver/NAME.yaml.
   output_subdir: null   # we write the resolved config ourselves, after it validated
   job:
     chdir: false

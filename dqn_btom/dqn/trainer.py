@@ -35,6 +35,11 @@ LAST = "last.pt"
 BEST = "best.pt"
 
 
+# seeds are offset by at most SEEDS' largest (pipeline/evaluate.py) and must stay what NumPy, Gymnasium and
+# torch all accept
+SEED_LIMIT = 2**31
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """How long to train and how to watch it. Intervals count env steps."""
@@ -69,6 +74,8 @@ class TrainConfig:
                 raise ValueError(f"train.{key} must be >= 1, got {getattr(self, key)}")
         if self.eval_interval < 0:
             raise ValueError(f"train.eval_interval must be >= 0, got {self.eval_interval}")
+        if not 0 <= self.seed < SEED_LIMIT:
+            raise ValueError(f"train.seed must be an integer in [0, {SEED_LIMIT}), got {self.seed}")
 
 
 def rollout(

@@ -31,10 +31,14 @@ class ContinuousClassicalACC:
 def check_fits(
     trained: Mapping[str, Any] | None, acc: ACCConfig, gap_range: tuple[float, float] | None, where: str
 ) -> None:
-    """Fail in one line, naming both values, where ``acc`` is not the ACC env the checkpoint learnt in:
-    another camera, action set, decision period or frame stack, or set gaps outside its trained range."""
+    """Fail in one line where ``acc`` is not the ACC env the checkpoint learnt in: a checkpoint of another
+    kind (an assistant's, a Gym env's), or another camera, action set, decision period or frame stack —
+    naming both values whole and the overrides that make this env fit — or set gaps outside its range."""
     if trained is None:
         return  # a checkpoint from before env configs were recorded: the weights' shapes still decide
+    if "world" not in trained or "accelerations" not in trained:
+        kind = "an assistant's (agent=acca)" if "driver" in trained else "not an ACC's"
+        raise ValueError(f"acc_checkpoint {where} is {kind} checkpoint: give the best.pt of an agent=acc run")
     now = asdict(acc)
     checks = {
         "world.camera": (trained["world"]["camera"], now["world"]["camera"]),
@@ -44,13 +48,31 @@ def check_fits(
     }
     for key, (then, here) in checks.items():
         if then != here:
-            raise ValueError(f"acc_checkpoint {where} was trained with acc.{key}={then}, this env has {here}")
+            fix = " ".join(_overrides(f"agent.env.acc.{key}", then, here))
+            raise ValueError(
+                f"acc_checkpoint {where} was trained with acc.{key}={then}, this env has {here}; "
+                f"{fix} fits it"
+            )
     low, high = trained["set_gap_range"]
     if gap_range is not None and not (low - 1e-9 <= gap_range[0] and gap_range[1] <= high + 1e-9):
         raise ValueError(
             f"acc_checkpoint {where} was trained on set gaps [{low}, {high}] s; "
             f"the assistant would set [{gap_range[0]}, {gap_range[1]}] s"
         )
+
+
+def _overrides(key: str, then: Any, here: Any) -> list[str]:
+    """The ``key=value`` overrides that turn ``here`` into ``then`` (per sub-key of a mapping)."""
+    if isinstance(then, Mapping) and isinstance(here, Mapping):
+        return [f"{key}.{k}={v}" for k, v in then.items() if here.get(k) != v]
+    value = f"[{','.join(str(v) for v in then)}]" if isinstance(then, list) else then
+    return [f"{key}={value}"]
+
+
+# The brake-light output, as a share of its target, read lit above LIT_ABOVE and dark below DARK_BELOW: a lead
+# too far to show its lights reads about 0.73 in clear weather, 0.5-0.6 in wet (docs/notebook/learned_acc.md,
+# "The shield's price"), so a lit reading must clear that by a margin
+LIT_ABOVE, DARK_BELOW = 0.85, 0.25
 
 
 class ShieldedACC:
@@ -100,12 +122,12 @@ class ShieldedACC:
     @classmethod
     def brake_lights(cls, aux: np.ndarray) -> bool | None:
         """Whether the affordance head sees the lead's brake lights lit (True), surely dark (False), or
-        cannot tell (None: between a quarter and three quarters of ``BRAKE_LIGHT_TARGET``, as the wet
-        image reads a far lead). An ACC trained before that output always may see them lit (True)."""
+        cannot tell (None: between ``DARK_BELOW`` and ``LIT_ABOVE`` of ``BRAKE_LIGHT_TARGET``, as the
+        image of a far lead reads). An ACC trained before that output always may see them lit (True)."""
         if len(aux) <= cls._LIGHTS:
             return True
         reading = float(aux[cls._LIGHTS]) / BRAKE_LIGHT_TARGET
-        return True if reading > 0.75 else False if reading < 0.25 else None
+        return True if reading > LIT_ABOVE else False if reading < DARK_BELOW else None
 
     def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
         return self.act(obs, float(info["time"]))

@@ -21,7 +21,7 @@ def one_line(error: BaseException) -> str:
     text = " ".join(text.split())
     for noise in (" full_key:", " Set the environment variable", " Config search path:"):
         text = text.split(noise)[0]
-    return text[:400]
+    return text[:1500]  # a value named whole (a camera's every key), not a traceback's worth
 
 
 def sweep_combinations(overrides: Sequence[str]) -> list[list[str]]:
@@ -73,6 +73,14 @@ def config_dirs(argv: Sequence[str]) -> list[str]:
     return dirs
 
 
+def with_config_dirs(task: Sequence[str], dirs: Sequence[str]) -> list[str]:
+    """``task`` with the ``--config-dir`` folders as ``hydra.searchpath`` (unless it sets one itself), so a
+    composition outside the Hydra app finds the user's own groups as the app does."""
+    if not dirs or any(o.startswith("hydra.searchpath=") for o in task):
+        return list(task)
+    return [*task, f"hydra.searchpath=[{','.join(f'file://{Path(d).resolve()}' for d in dirs)}]"]
+
+
 def validate(argv: Sequence[str], prog: str) -> None:
     """Compose and build every run the command line asks for; exit 2 with one line on the first error.
 
@@ -85,18 +93,16 @@ def validate(argv: Sequence[str], prog: str) -> None:
             file=sys.stderr,
         )
         raise SystemExit(2)
-    task, dirs = task_overrides(argv), config_dirs(argv)
-    if dirs and not any(o.startswith("hydra.searchpath=") for o in task):
-        task = [*task, f"hydra.searchpath=[{','.join(f'file://{Path(d).resolve()}' for d in dirs)}]"]
+    task = with_config_dirs(task_overrides(argv), config_dirs(argv))
     for combo in sweep_combinations(task):
         try:
             builder.compose_plan(combo)
         except Exception as error:  # noqa: BLE001  (any composition or validation error: one line, exit 2)
-            print(f"{prog}: error: {_explained(error, combo)}", file=sys.stderr)
+            print(f"{prog}: error: {explained(error, combo)}", file=sys.stderr)
             raise SystemExit(2) from None
 
 
-def _explained(error: BaseException, combo: Sequence[str]) -> str:
+def explained(error: BaseException, combo: Sequence[str]) -> str:
     """The error in one line; for a key no schema has, the nearest valid key or where the key belongs."""
     match = re.match(r"Could not (?:override|append to config)\W+'?([\w.]+)", str(error))
     if match:

@@ -12,6 +12,7 @@ import hashlib
 import json
 import math
 import shutil
+import time
 from enum import Enum
 from pathlib import Path
 from typing import Any
@@ -101,3 +102,9 @@ def finite(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [finite(v) for v in value]
     return value
+
+
+def stamped(root: str | Path, name: str) -> Path:
+    """A new record's path under ``root`` (``<root>/<name>-<date>-<time>.json``): a command that writes a
+    record by default never overwrites one, tracked or not."""
+    return Path(root) / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}.json"

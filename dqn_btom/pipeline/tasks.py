@@ -137,6 +137,17 @@ def _no_env_config(inputs: EnvInputs) -> None:
         raise ValueError(f"agent.env_id {env_id!r} is not a registered Gymnasium env")
 
 
+def _acc_headline(metrics: dict[str, Any]) -> str:
+    """The ACC run's line: its two evaluations, each named (the greedy episodes from random starts and
+    the set-gap tracking drives), so a collision in either shows."""
+    rows = metrics["tracking"]["rows"]
+    collided = sum(bool(r["collision"]) for r in rows)
+    return (
+        f"greedy episodes: collisions {metrics['collision_rate']:.0%}; set-gap tracking: error "
+        f"{metrics['tracking']['mean_error']:.2f} s, {collided} of {len(rows)} set gaps collided"
+    )
+
+
 TASKS = {
     "acc": Task(
         "acc",
@@ -145,9 +156,7 @@ TASKS = {
         charts=_acc_charts,
         evaluate_more=_learned_acc_driving,
         best_score=tracking_score,  # best.pt: the weights that hold the validation set gaps best
-        headline=lambda m: (
-            f"set-gap error {m['tracking']['mean_error']:.2f} s, collisions {m['collision_rate']:.0%}"
-        ),
+        headline=_acc_headline,
     ),
     "acca": Task(
         "acca",

@@ -25,7 +25,7 @@ from torch.utils.tensorboard import SummaryWriter
 from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import runs
-from dqn_btom.pipeline.cli import one_line, task_overrides, validate
+from dqn_btom.pipeline.cli import config_dirs, one_line, task_overrides, validate, with_config_dirs
 from dqn_btom.pipeline.evaluate import SEEDS, Policy, evaluate_policy
 from dqn_btom.pipeline.progress import FINISHED
 from dqn_btom.pipeline.tasks import Task
@@ -171,9 +171,12 @@ def load_agent(path: Path, plan: builder.Plan) -> DQNAgent:
     return agent
 
 
-def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]:
-    """Evaluate ``checkpoint=PATH`` on its run's config plus ``overrides``; returns (folder, metrics)."""
-    given = task_overrides(overrides)
+def evaluate_checkpoint(argv: Sequence[str]) -> tuple[Path, dict[str, Any]]:
+    """Evaluate ``checkpoint=PATH`` on its run's config plus the overrides in ``argv`` (``--config-dir``
+    adds the user's own groups, as for ``dqn-btom-train``); returns (folder, metrics). The folder, beside
+    the run's, is named by every override that changes the result, ``episodes`` included."""
+    search = with_config_dirs([], config_dirs(argv))
+    given = [*task_overrides(argv), *search]
     cfg = builder.compose_config(given)
     if cfg.checkpoint is None:
         raise ValueError("checkpoint=PATH is required")
@@ -184,13 +187,14 @@ def evaluate_checkpoint(overrides: Sequence[str]) -> tuple[Path, dict[str, Any]]
     recorded = yaml.safe_load(saved.read_text())["overrides"]
     mine = [o for o in given if not o.startswith(("checkpoint=", "episodes="))]
     _, plan = builder.compose_plan([*recorded, *mine])
+    named = [o for o in mine if not o.startswith("hydra.")]  # where presets are found changes nothing
     try:
         agent = load_agent(path, plan)
     except RuntimeError:
-        raise ValueError(f"checkpoint {path} does not fit the env of its run config with {mine}") from None
+        raise ValueError(f"checkpoint {path} does not fit the env of its run config with {named}") from None
     metrics = _evaluate(agent, plan, cfg.episodes, cfg.seed + SEEDS.reevaluation)
-    metrics.update({"checkpoint": str(path), "overrides": mine})
-    out = path.parent.parent / ("eval-" + ("_".join(mine).replace("/", "-") or "default"))
+    metrics.update({"checkpoint": str(path), "overrides": named, "episodes": cfg.episodes})
+    out = path.parent.parent / ("eval-" + "_".join([*named, f"episodes={cfg.episodes}"]).replace("/", "-"))
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(_json(metrics))
     return out, metrics

@@ -214,3 +214,13 @@ def test_without_a_final_evaluation_best_pt_holds_the_final_weights_unscored(tmp
     assert best["global_step"] == 100
     for key, weights in best["agent"]["online"].items():
         assert torch.equal(weights, last["agent"]["online"][key])
+
+
+@pytest.mark.parametrize("seed", [-1, 2**31])
+def test_a_seed_outside_what_numpy_gymnasium_and_torch_accept_is_refused(seed):
+    with pytest.raises(ValueError, match=r"^train.seed must be an integer in \[0, 2147483648\)"):
+        TrainConfig(seed=seed)
+
+
+def test_the_seed_range_includes_its_edges():
+    assert TrainConfig(seed=0) and TrainConfig(seed=2**31 - 1)

@@ -188,7 +188,11 @@ def test_the_acca_can_drive_a_trained_acc_checkpoint(tmp_path):
             {"acc": {"accelerations": [-3.5, 0.0, 2.0]}},
             r"acc.accelerations=\[-3.5, -2.0.*this env has \[-3.5, 0.0, 2.0\]",
         ),
-        ({"acc": {"world": {"camera": {"height": 36, "width": 64}}}}, "trained with acc.world.camera="),
+        (
+            {"acc": {"world": {"camera": {"height": 36, "width": 64}}}},
+            r"trained with acc.world.camera=.*'height': 72.*this env has.*'height': 36.*; "
+            r"agent.env.acc.world.camera.height=72 agent.env.acc.world.camera.width=128 fits it$",
+        ),
         ({"acc": {"decision_period": 0.5}}, "trained with acc.decision_period=1.0, this env has 0.5"),
         (
             {"acc": {"set_gap_range": [1.0, 8.0]}, "gap_floor": 1.0, "gap_max": 8.0},
@@ -198,6 +202,16 @@ def test_the_acca_can_drive_a_trained_acc_checkpoint(tmp_path):
     for config, message in mismatches:  # each names both values, before any driving
         with pytest.raises(ValueError, match=message):
             ACCAEnv({"acc_checkpoint": checkpoint, **config})
+    # an assistant's own checkpoint given as the ACC's (issue 43): what it is, and what was expected
+    acca = tmp_path / "acca"
+    train(
+        lambda: ACCAEnv({"max_steps": 2, "driver": PASSIVE}),
+        DQNConfig(batch_size=2, learning_starts=2, network=NetworkConfig(width=8)),
+        TrainConfig(total_timesteps=4, eval_episodes=1, threads=1),
+        acca,
+    )
+    with pytest.raises(ValueError, match=r"is an assistant's \(agent=acca\) checkpoint: give the best.pt"):
+        ACCAEnv({"acc_checkpoint": str(acca / "checkpoints" / "last.pt")})
 
 
 @pytest.mark.parametrize(

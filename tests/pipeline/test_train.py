@@ -10,8 +10,10 @@ import pytest
 import yaml
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from dqn_btom import presets
 from dqn_btom.dqn import checkpoint
 from dqn_btom.drivers import load_driver
+from dqn_btom.envs.acca import ACCAEnv
 from dqn_btom.pipeline.cli import task_overrides
 from dqn_btom.pipeline.paper.figures import scalars
 
@@ -35,11 +37,14 @@ def only_run_dir(tmp_path: Path, agent: str) -> Path:
 def test_an_acc_run_writes_config_tensorboard_checkpoints_and_metrics(tmp_path):
     result = run(tmp_path, "agent=acc", *QUICK)
     run_dir = only_run_dir(tmp_path, "acc")
-    # its line as it ends: the folder, the wall time and the headline metric
+    # its line as it ends: the folder, the wall time and both evaluations, each named (issue 43)
+    assert f"run runs/acc/quick/{run_dir.name} finished in " in result.stdout
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    collided = sum(r["collision"] for r in metrics["tracking"]["rows"])
     assert (
-        f"run runs/acc/quick/{run_dir.name} finished in " in result.stdout
-        and "set-gap error" in result.stdout
-    )
+        f"greedy episodes: collisions {metrics['collision_rate']:.0%}; set-gap tracking: error "
+        f"{metrics['tracking']['mean_error']:.2f} s, {collided} of 6 set gaps collided"
+    ) in result.stdout
     assert {"config.yaml", "tensorboard", "checkpoints", "metrics.json"} <= {
         p.name for p in run_dir.iterdir()
     }
@@ -134,6 +139,8 @@ def test_reuse_keeps_a_finished_run_and_retrains_when_the_config_changed(tmp_pat
             "agent.use_belief applies to agent=acca only, not to agent=acc",
         ),
         (["agent=acca", "agent.env.driver.preferred_gap=3"], "agent.env.driver is set by the driver group"),
+        (["seed=-1"], "seed must be an integer in [0, 2147483648), got -1"),
+        (["seed=2147483648"], "seed must be an integer in [0, 2147483648), got 2147483648"),
     ],
 )
 def test_bad_config_fails_in_one_line_and_writes_nothing(tmp_path, args, message):
@@ -150,7 +157,7 @@ def test_hydras_own_flags_and_their_values_are_not_taken_for_overrides(tmp_path)
     assert "seed: 3" in result.stdout and list(tmp_path.iterdir()) == []  # printed, nothing trained
 
 
-def test_a_user_adds_a_driver_and_a_weather_from_their_own_folder(tmp_path):
+def test_a_user_adds_a_driver_and_a_weather_from_their_own_folder(tmp_path, monkeypatch):
     conf = tmp_path / "my_conf"
     (conf / "driver").mkdir(parents=True)
     (conf / "weather").mkdir()
@@ -168,6 +175,30 @@ def test_a_user_adds_a_driver_and_a_weather_from_their_own_folder(tmp_path):
     )
     missing = run(tmp_path, "agent=acca", "driver=cautious", *QUICK, check=False)  # without the folder
     assert missing.returncode == 2 and "Could not find 'driver/cautious'" in missing.stderr
+    # dqn-btom-eval finds the same folder the same way (issue 43), and keeps its path out of folder names
+    ckpt = f"checkpoint={only_run_dir(tmp_path, 'acca') / 'checkpoints' / 'last.pt'}"
+    refused = run(tmp_path, ckpt, "episodes=2", entry="eval_main", check=False)
+    assert refused.returncode == 2 and "Could not find 'driver/cautious'" in refused.stderr
+    evaluated = run(tmp_path, "--config-dir", str(conf), ckpt, "episodes=2", entry="eval_main")
+    result = json.loads(evaluated.stdout)
+    assert Path(result["out"]).name == "eval-episodes=2" and result["episodes"] == 2
+    # and from Python, the same folder and names (issue 43)
+    monkeypatch.setattr(presets, "_USER_DIRS", [])
+    presets.add_config_dir(conf)
+    env = ACCAEnv({"driver": "cautious", "acc": {"world": {"weather": "dusk"}}, "max_steps": 1})
+    assert env.driver.preferred_gap == 3.3 and env.world.weather.visibility == 0.7
+
+
+def test_two_evaluations_that_differ_in_any_override_land_in_two_folders(tmp_path):
+    run(tmp_path, "agent=acc", *QUICK)
+    ckpt = f"checkpoint={only_run_dir(tmp_path, 'acc') / 'checkpoints' / 'last.pt'}"
+    outs = [
+        json.loads(run(tmp_path, ckpt, *args, entry="eval_main").stdout)
+        for args in (["episodes=1"], ["episodes=2"], ["episodes=1", "seed=5"])
+    ]
+    assert len({o["out"] for o in outs}) == 3 and [o["episodes"] for o in outs] == [1, 2, 1]
+    written = [json.loads(Path(o["out"], "metrics.json").read_text()) for o in outs]
+    assert [w["episodes"] for w in written] == [1, 2, 1]
 
 
 @pytest.mark.parametrize(
@@ -179,6 +210,7 @@ def test_a_user_adds_a_driver_and_a_weather_from_their_own_folder(tmp_path):
         (["--cfg", "job", "--package", "driver"], "# @package driver\npreferred_gap: 0.9"),
         (["--info", "defaults"], "Defaults List"),
         (["--help"], "== Configuration groups =="),
+        (["--help"], "dqn-btom-train: train the learned ACC"),
         (["-cn", "config", "--cfg", "job"], "name: acca"),
     ],
 )
@@ -226,7 +258,9 @@ def test_a_multirun_sweep_names_each_run_by_its_overrides(tmp_path, launcher):
 # on every machine, however fast (no polling race, no deadline).
 KILLED_AFTER_A_CHECKPOINT = """
 import os, signal, sys
+from dqn_btom import presets
 from dqn_btom.dqn import checkpoint
+from dqn_btom.envs.acca import ACCAEnv
 save = checkpoint.save
 def save_then_die(path, payload):
     save(path, payload)

@@ -5,11 +5,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 
 from dqn_btom import presets
+from dqn_btom.dqn.trainer import SEED_LIMIT
+
+T = TypeVar("T")
 
 USE_BELIEF = (False, True)  # the paper's pixels-only assistant, and ours with the belief
 ACCS = ("learned", "classical")  # the ACC that drives in the ACCA: the grid's trained one, or the controller
@@ -36,6 +39,10 @@ class Grid:
         for key in ("seeds", "weathers", "drivers"):
             if not getattr(self, key):
                 raise ValueError(f"grid.{key} must not be empty")
+        bad = [s for s in self.seeds if not (isinstance(s, int) and 0 <= s < SEED_LIMIT)]
+        if bad or len(set(self.seeds)) < len(self.seeds):
+            seeds = list(self.seeds)
+            raise ValueError(f"grid.seeds must be distinct integers in [0, {SEED_LIMIT}), got {seeds}")
         if self.jobs < 1 or self.threads < 1:
             raise ValueError("grid.jobs and grid.threads must be >= 1")
         if self.safety_drives < len(self.seeds):
@@ -43,12 +50,26 @@ class Grid:
 
     @classmethod
     def load(cls, path: str | Path) -> Grid:
-        path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"grid file {path} not found (the paper's is grids/paper.yaml)")
+        return load_grid_file(cls, path, "grids/paper.yaml", "grid")
+
+
+def load_grid_file(cls: type[T], path: str | Path, example: str, label: str) -> T:
+    """A grid file as ``cls`` (lists as tuples); ValueError or TypeError in one line naming the file where
+    it is missing, not YAML, not a mapping or a key is bad (``example``: the shipped grid to copy)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"grid file {path} not found (the shipped one is {example})")
+    try:
         data = yaml.safe_load(path.read_text()) or {}
-        data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-        return presets.build(cls, data, "grid")
+    except yaml.YAMLError as error:
+        raise ValueError(f"grid file {path} is not valid YAML: {' '.join(str(error).split())}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"grid file {path} must be a mapping of keys")
+    data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    try:
+        return presets.build(cls, data, label)
+    except (ValueError, TypeError) as error:
+        raise type(error)(f"grid file {path}: {error}") from None
 
 
 # Run-folder names; the sweeps fill the same templates with Hydra interpolations, so they cannot drift.

@@ -42,6 +42,7 @@ from dqn_btom.envs.acca import ACCAEnv
 from dqn_btom.envs.acca_config import baseline_env_config
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import machine, runs
+from dqn_btom.pipeline.cli import explained, sweep_combinations, task_overrides
 from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy
 from dqn_btom.pipeline.paper import campaign
 from dqn_btom.pipeline.paper.grid import (
@@ -105,6 +106,30 @@ def train_commands(grid: Grid, root: Path, force: bool) -> list[list[str]]:
     if grid.classical_acc:
         commands.append(acca(grid.weathers, (True,), "classical"))
     return commands
+
+
+def check_stages(grid: Grid, root: Path) -> None:
+    """Every stage's runs composed and built as ``dqn-btom-train`` will build them, before anything is
+    trained: an unknown name, a wrong type or a bad value in the grid's overrides is a ValueError in one
+    line naming the stage. One seed stands for all (the grid checks its seeds); an ACC that does not
+    exist yet is checked for fit when its ACCA stage starts."""
+    for args in train_commands(grid, root, force=False):
+        task = []
+        for item in task_overrides(args):
+            if item.startswith(("hydra.", "hydra/")):
+                continue  # where the runs go and how they launch: the package's own
+            key = item.partition("=")[0]
+            stand_in = {"seed": f"seed={grid.seeds[0]}", "agent.acc_checkpoint": f"{key}=null"}
+            task.append(stand_in.get(key, item))
+        for combo in sweep_combinations(task):
+            try:
+                builder.compose_plan(combo)
+            except Exception as error:  # noqa: BLE001  (any composition or validation error: one line)
+                stage = " ".join(o for o in combo if o.partition("=")[0] in _STAGE_KEYS)
+                raise ValueError(f"stage {stage}: {explained(error, combo)}") from None
+
+
+_STAGE_KEYS = ("agent", "weather", "driver", "agent.use_belief")
 
 
 # ------------------------------------------------------------------------------ baselines
@@ -269,6 +294,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         grid = Grid.load(args.grid)
     except (ValueError, TypeError) as error:
         parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
+    try:
+        check_stages(grid, (Path(args.runs) / grid.name).resolve())
+    except ValueError as error:
+        parser.exit(2, f"dqn-btom-reproduce: error: grid file {args.grid}, {error}\n")
     if args.report_only:
         from dqn_btom.pipeline.paper import report
 

@@ -30,7 +30,7 @@ from joblib import Parallel, delayed
 from dqn_btom.drivers.belief import BeliefConfig, page_step
 from dqn_btom.drivers.model import NONE
 from dqn_btom.envs.acca import ACCAConfig, ACCAEnv
-from dqn_btom.pipeline import machine
+from dqn_btom.pipeline import machine, runs
 from dqn_btom.pipeline.cli import one_line
 from dqn_btom.pipeline.population.cell import belief_variant, change_pairs, training_drives
 from dqn_btom.pipeline.population.evaluate import Change, Drive
@@ -225,7 +225,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument(
         "--allowance", type=float, default=None, help="the detector's allowance (nats; default: the grid's)"
     )
-    parser.add_argument("--out", default="results/population/detector_calibration.json")
+    parser.add_argument(
+        "--out",
+        help="the JSON written (default: RUNS/calibration/detector-STAMP.json; the docs cite "
+        "results/population/detector_calibration.json)",
+    )
     args = parser.parse_args(argv)
     grid = _checked(parser, args)
     runs_root = Path(args.runs)
@@ -245,7 +249,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         "summary": summary,
         "cells": cells,
     }
-    out = machine.write_record(args.out, out, started)
+    path = args.out or runs.stamped(Path(args.runs) / "calibration", "detector")
+    out = machine.write_record(path, out, started)
     for weather, rows in summary.items():
         print(f"{weather}: threshold, false alarms / 10 h, changes flagged within 2")
         for row in rows:
@@ -254,7 +259,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             )
     print(
         f"allowance {out['allowance']} nats: threshold {out['chosen']} nats chosen "
-        f"(budget {args.budget} false alarms / 10 h); written to {args.out}"
+        f"(budget {args.budget} false alarms / 10 h); written to {path}"
     )
 
 

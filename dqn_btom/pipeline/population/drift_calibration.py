@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from joblib import Parallel, delayed
 
-from dqn_btom.pipeline import machine
+from dqn_btom.pipeline import machine, runs
 from dqn_btom.pipeline.cli import one_line
 from dqn_btom.pipeline.population.cell import training_drives
 from dqn_btom.pipeline.population.evaluate import Drive, drive_metrics
@@ -98,7 +98,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--drivers", type=int, default=24, help="training drivers per weather and seed")
     parser.add_argument("--target", type=float, default=0.9, help="the coverage to come nearest")
     parser.add_argument("--drifts", type=float, nargs="+", default=list(DRIFTS), help="s per interval")
-    parser.add_argument("--out", default="results/population/drift_calibration.json")
+    parser.add_argument(
+        "--out",
+        help="the JSON written (default: RUNS/calibration/drift-STAMP.json; the docs cite "
+        "results/population/drift_calibration.json)",
+    )
     args = parser.parse_args(argv)
     try:
         if not 0 < args.target < 1:
@@ -125,14 +129,15 @@ def main(argv: Sequence[str] | None = None) -> None:
         "summary": summary,
         "cells": cells,
     }
-    out = machine.write_record(args.out, out, started)
+    path = args.out or runs.stamped(Path(args.runs) / "calibration", "drift")
+    out = machine.write_record(path, out, started)
     for weather, rows in summary.items():
         print(f"{weather}: drift, coverage of the preferred gap (mean; by seed), belief-greedy's success")
         for row in rows:
             by_seed = " / ".join(f"{c:.1%}" for c in row["coverage_by_seed"])
             print(f"  {row['drift']:.4f}  {row['coverage']:.1%} ({by_seed})  {row['success']:.1%}")
     chosen = ", ".join(f"{w} {d:g}" for w, d in out["chosen"].items())
-    print(f"drift nearest {args.target:.0%} coverage: {chosen}; written to {args.out}")
+    print(f"drift nearest {args.target:.0%} coverage: {chosen}; written to {path}")
 
 
 if __name__ == "__main__":

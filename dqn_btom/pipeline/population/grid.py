@@ -6,12 +6,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from dqn_btom import presets
 from dqn_btom.drivers.belief import BeliefConfig
 from dqn_btom.pipeline import config as builder
-from dqn_btom.pipeline.paper.grid import Grid, acc_dir
+from dqn_btom.pipeline.paper.grid import Grid, acc_dir, load_grid_file
 
 # the keys every run's overrides set from the grid's own (``run_overrides``): no override may set them
 GRID_SET = {
@@ -93,17 +91,7 @@ class PopulationGrid:
 
     @classmethod
     def load(cls, path: str | Path) -> PopulationGrid:
-        path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"grid file {path} not found (the population's is grids/population.yaml)")
-        try:
-            data = yaml.safe_load(path.read_text()) or {}
-        except yaml.YAMLError as error:
-            raise ValueError(f"grid file {path} is not valid YAML: {' '.join(str(error).split())}") from None
-        if not isinstance(data, dict):
-            raise ValueError(f"grid file {path} must be a mapping of keys")
-        data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-        return presets.build(cls, data, "population grid")
+        return load_grid_file(cls, path, "grids/population.yaml", "population grid")
 
     def run_overrides(self, weather: str, seed: int | str, runs_root: Path | None = None) -> list[str]:
         """One run's overrides; without ``runs_root``, on the classical ACC (to check them before the

@@ -14,6 +14,8 @@ from dqn_btom.pipeline.paper.grid import Grid, acc_dir, acca_dir
 from dqn_btom.pipeline.paper.report import LABELS
 from dqn_btom.pipeline.paper.reproduce import evaluate_baselines, main, train_commands
 
+from ..one_line import refused
+
 GRIDS = Path(__file__).resolve().parents[3] / "grids"
 
 
@@ -64,6 +66,32 @@ def test_the_command_line_rejects_a_bad_grid_before_any_work(tmp_path, capsys):
         main(["--grid", str(tmp_path / "nope.yaml"), "--runs", str(tmp_path / "runs")])
     assert exit_info.value.code == 2
     assert "grid file" in capsys.readouterr().err and not (tmp_path / "runs").exists()
+
+
+QUICK_GRID = (GRIDS / "quick.yaml").read_text()
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [  # the grid files a new user wrote (issue 43): each refused before any run, naming file and key
+        (QUICK_GRID.replace("weathers: [", "weathers: [monsoon, "), "Could not find 'weather/monsoon'"),
+        (QUICK_GRID.replace("drivers: [", "drivers: [reckless, "), "Could not find 'driver/reckless'"),
+        (QUICK_GRID + "\nacc: [agent.dqn.gamma=nan]\n", "agent.dqn.gamma must be a finite number, got nan"),
+        (QUICK_GRID + "\nacca: [agent.dqn.gama=0.9]\n", "did you mean agent.dqn.gamma?"),
+        (QUICK_GRID + "\noverrides: [experiment.episodes=abc]\n", "could not be converted to Integer"),
+        (QUICK_GRID + "\nacc: [agent.env.set_gap_range=[2.0,1.0]]\n", "set_gap_range"),
+        (QUICK_GRID + "\nseeds: [-1]\n", "grid.seeds must be distinct integers in [0, 2147483648), got [-1]"),
+        (QUICK_GRID + "\nseeds: [0, 0]\n", "grid.seeds must be distinct integers"),
+        (QUICK_GRID + "\nacc: [unclosed\n", "is not valid YAML"),
+        ("- a list\n", "must be a mapping of keys"),
+    ],
+)
+def test_a_bad_grid_file_is_refused_in_one_line_before_any_run(tmp_path, capsys, text, message):
+    path = tmp_path / "grid.yaml"
+    path.write_text(text)
+    error = refused(main, ["--grid", str(path), "--runs", str(tmp_path / "runs")], capsys)
+    assert message in error and str(path) in error
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.yaml"]
 
 
 def test_report_only_names_the_missing_runs_in_one_line(tmp_path, capsys):
@@ -156,6 +184,14 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
     assert [p.stat().st_mtime_ns for p in metrics] == stamps
     assert campaign.stat().st_mtime_ns == campaign_stamp  # nothing it drove changed: reused
     assert (results / "table1.csv").read_text() == table
+    # --report-only rewrites the folder and keeps what it cannot measure (issue 43): the wall time, the
+    # machine, the commands of the run that measured them
+    measured = json.loads((results / "summary.json").read_text())
+    reproduce(tmp_path, "--runs", "runs", "--results", "results", "--report-only")
+    kept = json.loads((results / "summary.json").read_text())
+    assert {k: kept[k] for k in ("wall_time_s", "machine", "commands", "finished_at")} == {
+        k: measured[k] for k in ("wall_time_s", "machine", "commands", "finished_at")
+    }
 
 
 def test_sweeps_side_by_side_all_run_and_the_first_failure_is_raised_after_they_stop(monkeypatch):

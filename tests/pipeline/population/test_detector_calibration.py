@@ -1,6 +1,7 @@
 """The change detector's calibration: a recorded run's log predictive ratios, replayed through the
 CUSUM, give the flags the filter itself raises; the rule picks the lowest threshold within budget."""
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -152,3 +153,17 @@ def test_a_cell_counts_what_the_detector_at_each_threshold_would_have_flagged(tm
         assert row["changes"] == 4
         assert row["within_2"] == sum(r["flag_interventions"] <= 2 for r in rows)
         assert row["flagged"] == sum(r["flag_interventions"] < float("inf") for r in rows)
+
+
+def test_by_default_it_writes_a_new_record_under_the_runs_folder_and_no_tracked_file(tmp_path, monkeypatch):
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(
+        "name: tiny\nexperiment: quick\nseeds: [0]\nweathers: [clear_noon]\nacc: classical\n"
+        "eval_episodes: 1\nchange_episodes: 1\nchange_after: 12\noverrides: [agent.env.set_to=belief]\n"
+        "jobs: 1\n"
+    )
+    monkeypatch.chdir(tmp_path)
+    calibration.main(["--grid", str(grid), "--drivers", "1"])
+    (record,) = (tmp_path / "runs" / "reproduce" / "calibration").glob("detector-*.json")
+    assert json.loads(record.read_text())["drivers"] == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.yaml", "runs"]  # no results/

@@ -1,6 +1,8 @@
 """The drift's calibration on training drivers: its rule picks the coverage nearest the target per
 weather, its drives use the drift they name, and bad input fails in one line with nothing written."""
 
+import json
+
 import pytest
 
 from dqn_btom.pipeline.population import drift_calibration as calibration
@@ -70,3 +72,16 @@ def test_without_the_acc_grids_acc_it_says_to_run_make_reproduce_first(tmp_path,
     args = ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out.json")]
     assert refused(calibration.main, args, capsys).endswith("run make reproduce first")
     assert not (tmp_path / "out.json").exists()
+
+
+def test_by_default_it_writes_a_new_record_under_the_runs_folder_and_no_tracked_file(tmp_path, monkeypatch):
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(
+        "name: tiny\nexperiment: quick\nseeds: [0]\nweathers: [clear_noon]\nacc: classical\n"
+        "eval_episodes: 1\noverrides: [agent.env.set_to=belief]\njobs: 1\n"
+    )
+    monkeypatch.chdir(tmp_path)
+    calibration.main(["--grid", str(grid), "--drivers", "2", "--drifts", "0.0"])
+    (record,) = (tmp_path / "runs" / "reproduce" / "calibration").glob("drift-*.json")
+    assert json.loads(record.read_text())["drivers"] == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.yaml", "runs"]  # no results/
