@@ -39,7 +39,7 @@ def test_saving_is_atomic_a_failed_write_keeps_the_old_file(tmp_path, monkeypatc
     assert [p.name for p in tmp_path.iterdir()] == ["c.pt"]  # no temporary file left behind
 
 
-@pytest.mark.parametrize("content", [b"", b"not a checkpoint at all", b"PK\x03\x04garbage"])
+@pytest.mark.parametrize("content", [b"", b"not a checkpoint at all", b"PK\x03\x04garbage", b"junk", b"x"])
 def test_corrupt_files_fail_with_one_clear_line(tmp_path, content):
     path = tmp_path / "bad.pt"
     path.write_bytes(content)
