@@ -52,6 +52,7 @@ def _find(group: str, name_or_path: str, beside: Path | None = None) -> Path:
     if path.suffix in (".yaml", ".yml"):
         if path.is_file():
             return path
+        raise ValueError(f"{group} preset file {path} not found")
     else:
         folders = ([beside] if beside is not None else []) + _folders(group)
         for folder in folders:

@@ -85,14 +85,14 @@ def test_require_finite_names_the_first_field_holding_nan_or_inf_and_ignores_oth
         presets.require_finite(WithMapping({"wet": math.nan}), "example")
 
 
-NOT_CONFIGS = {"Tick"}  # what happened at one physics step: a record, not anyone's input
+NOT_CONFIGS = {"Tick", "EvaluationSeeds"}  # a physics step's record; the package's own seed offsets
 # the Hydra schema mirrors the configs for OmegaConf's type checks; the builder refuses non-finite values
 # (tests/pipeline/test_schema.py), the schema's dataclasses are never built with user values
 NOT_MODULES = {"dqn_btom.pipeline.schema"}
 
 
 def _package_configs() -> list[type]:
-    """Every dataclass defined in dqn_btom that builds from its defaults and has a float field."""
+    """Every dataclass defined in dqn_btom that builds from its defaults and has a number field."""
 
     found = []
     for module_info in pkgutil.walk_packages(dqn_btom.__path__, "dqn_btom."):
@@ -107,9 +107,7 @@ def _package_configs() -> list[type]:
             ):
                 continue
             hints = typing.get_type_hints(value)
-            if not any(
-                float in (hints[f.name], *typing.get_args(hints[f.name])) for f in dataclasses.fields(value)
-            ):
+            if not any(_number(hints[f.name]) for f in dataclasses.fields(value)):
                 continue
             try:
                 value()
@@ -119,14 +117,19 @@ def _package_configs() -> list[type]:
     return found
 
 
-def test_every_config_in_the_package_refuses_nan_and_inf_in_any_float_field_in_one_line():
+def _number(hint: object) -> bool:
+    """A float field (or one that may hold a float), or an int one: Python passes nan to either."""
+    return hint is int or float in (hint, *typing.get_args(hint))
+
+
+def test_every_config_in_the_package_refuses_nan_and_inf_in_any_number_field_in_one_line():
 
     configs = _package_configs()
     assert len(configs) >= 10  # the walk finds the package's configs (DQN, ACC, ACCA, driver, world, ...)
     for config in configs:
         hints = typing.get_type_hints(config)
         for f in dataclasses.fields(config):
-            if float not in (hints[f.name], *typing.get_args(hints[f.name])):
+            if not _number(hints[f.name]):
                 continue
             for bad in (math.nan, math.inf):
                 with pytest.raises(ValueError, match=rf"\b{f.name}\b.*finite") as error:
@@ -200,3 +203,8 @@ def test_a_defaults_list_it_cannot_resolve_is_refused_in_one_line_saying_how_to_
 def test_a_config_dir_that_is_no_folder_is_refused(tmp_path):
     with pytest.raises(ValueError, match="is not a folder"):
         presets.add_config_dir(tmp_path / "nowhere")
+
+
+def test_a_preset_path_that_does_not_exist_says_so(tmp_path):
+    with pytest.raises(ValueError, match=r"^weather preset file .*none\.yaml not found$"):
+        presets.load_mapping("weather", str(tmp_path / "none.yaml"))

@@ -36,6 +36,9 @@ class DQNAgent:
     ) -> None:
         if not isinstance(action_space, gym.spaces.Discrete):
             raise TypeError(f"DQN needs a Discrete action space, got {type(action_space).__name__}")
+        for key, value, low in (("total_timesteps", total_timesteps, 1), ("aux_outputs", aux_outputs, 0)):
+            if not isinstance(value, (int, np.integer)) or value < low:
+                raise ValueError(f"DQNAgent {key} must be an integer >= {low}, got {value!r}")
         self.config = config
         self.n_actions = int(action_space.n)
         self.total_timesteps = total_timesteps

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from dqn_btom import presets
 from dqn_btom.dqn.backbones import BACKBONES, minimum_image_side, nature, xception_lite
 
 IMAGE_KEY = "image"
@@ -36,6 +37,7 @@ class HeadConfig:
     sees_image: bool = True
 
     def __post_init__(self) -> None:
+        presets.require_finite(self, "network.head")  # nan passes every ``x < 1`` check
         if self.depth < 1:
             raise ValueError(f"head.depth must be >= 1, got {self.depth}")
         if not self.sees_image and not self.affordances:
@@ -56,6 +58,7 @@ class NetworkConfig:
     head: HeadConfig = field(default_factory=HeadConfig)
 
     def __post_init__(self) -> None:
+        presets.require_finite(self, "network")
         if self.backbone not in BACKBONES:
             raise ValueError(f"unknown backbone {self.backbone!r}; valid: {', '.join(sorted(BACKBONES))}")
         if self.width < 1 or self.entry_blocks < 1 or self.middle_blocks < 0 or self.hidden < 1:

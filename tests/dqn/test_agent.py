@@ -1,3 +1,5 @@
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -321,3 +323,17 @@ def test_advantage_learning_lowers_the_target_of_a_non_greedy_action_by_alpha_ti
 def test_action_gap_outside_0_1_is_refused_in_one_line(value):
     with pytest.raises(ValueError, match="action_gap"):
         DQNConfig(action_gap=value)
+
+
+@pytest.mark.parametrize(
+    ("keys", "message"),
+    [
+        ({"total_timesteps": 0}, "DQNAgent total_timesteps must be an integer >= 1, got 0"),
+        ({"total_timesteps": 1.5}, "DQNAgent total_timesteps must be an integer >= 1, got 1.5"),
+        ({"total_timesteps": 10, "aux_outputs": -1}, "DQNAgent aux_outputs must be an integer >= 0, got -1"),
+    ],
+)
+def test_the_agent_refuses_a_bad_budget_or_head_size_in_one_line(keys, message):
+    env = gym.make("CartPole-v1")
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        DQNAgent(env.observation_space, env.action_space, DQNConfig(network=NetworkConfig(width=8)), **keys)
