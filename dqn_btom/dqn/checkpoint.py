@@ -52,7 +52,7 @@ def load(path: str | Path, required: tuple[str, ...] = ()) -> dict[str, Any]:
         OSError,
         ValueError,
         struct.error,
-    ) as error:  # fmt: skip  (whatever a file that is no checkpoint makes torch.load raise)
+    ) as error:  # whatever a file that is no checkpoint makes torch.load raise
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise ValueError(
             f"checkpoint {path} is corrupt or not a dqn_btom checkpoint ({reason[:200]})"
