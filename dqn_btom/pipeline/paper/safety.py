@@ -154,7 +154,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="dqn-btom-safety", description=__doc__.splitlines()[0])
     parser.add_argument("--grid", default="grids/paper.yaml", help="the grid whose learned ACCs drive")
     parser.add_argument("--runs", default="runs/reproduce", help="where the grid's runs are")
-    parser.add_argument("--results", default="results", help="where safety.md and safety_closest.png go")
+    parser.add_argument(
+        "--results",
+        default="results",
+        help="where safety.md and safety_closest.png go (default: the checkout's results/, as make safety)",
+    )
     parser.add_argument("--drives", type=int, help="drives per lead and weather (default: the grid's)")
     parser.add_argument("--leads", nargs="+", help="lead names (default: every preset, and --config-dir's)")
     parser.add_argument("--config-dir", action="append", default=[], help="a folder with your own lead/")
