@@ -69,20 +69,24 @@ def load_mapping(group: str, name_or_path: str) -> dict[str, Any]:
     return _composed(group, _find(group, name_or_path), ())
 
 
+def read_mapping(path: Path, what: str) -> dict[str, Any]:
+    """A YAML file's top-level mapping; ValueError in one line, naming ``what`` and the file, where it is
+    not valid YAML or not a mapping (an empty file is an empty mapping)."""
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as error:
+        raise ValueError(f"{what} {path} is not valid YAML: {' '.join(str(error).split())}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{what} {path} must be a mapping, got {type(data).__name__}")
+    return data
+
+
 def _composed(group: str, path: Path, seen: tuple[Path, ...]) -> dict[str, Any]:
     if path.resolve() in seen:
         raise ValueError(
             f"{group} preset {path}: its defaults extend it again ({' -> '.join(map(str, seen))})"
         )
-    with path.open() as handle:
-        try:
-            data = yaml.safe_load(handle) or {}
-        except yaml.YAMLError as error:
-            raise ValueError(
-                f"{group} preset {path} is not valid YAML: {' '.join(str(error).split())}"
-            ) from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{group} preset {path} must be a mapping, got {type(data).__name__}")
+    data = read_mapping(path, f"{group} preset")
     defaults = data.pop("defaults", None) or []
     how = "a list of names of other " + group + " presets and _self_, e.g. [clear_noon, _self_]"
     if not isinstance(defaults, list) or not all(isinstance(d, str) for d in defaults):

@@ -71,7 +71,7 @@ def _overrides(key: str, then: Any, here: Any) -> list[str]:
 
 # The brake-light output, as a share of its target, read lit above LIT_ABOVE and dark below DARK_BELOW: a lead
 # too far to show its lights reads about 0.73 in clear weather, 0.5-0.6 in wet (docs/notebook/learned_acc.md,
-# "The shield's price"), so a lit reading must clear that by a margin
+# "Where the shield's price comes from"), so a lit reading must clear that by a margin
 LIT_ABOVE, DARK_BELOW = 0.85, 0.25
 
 

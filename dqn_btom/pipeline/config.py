@@ -20,7 +20,6 @@ from omegaconf import DictConfig, OmegaConf
 from dqn_btom import presets
 from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig
 from dqn_btom.dqn.precision import for_training
-from dqn_btom.dqn.trainer import SEED_LIMIT
 from dqn_btom.drivers.population import load_drivers
 from dqn_btom.envs import ACCAConfig, ACCConfig
 from dqn_btom.pipeline.evaluate import SEEDS
@@ -62,8 +61,6 @@ def _check_values(cfg: DictConfig) -> None:
     for key, (task, default) in TASK_KEYS.items():
         if agent.name != task and agent.get(key, default) != default:
             raise ValueError(f"agent.{key} applies to agent={task} only, not to agent={agent.name}")
-    if not 0 <= cfg.seed < SEED_LIMIT:
-        raise ValueError(f"seed must be an integer in [0, {SEED_LIMIT}), got {cfg.seed}")
     if exp.episodes < 1 or exp.max_steps < 1 or exp.eval_episodes < 1 or exp.frame_every < 1:
         raise ValueError("experiment.episodes, max_steps, eval_episodes and frame_every must be >= 1")
     for key, value in presets.non_finite(resolved(cfg)):  # also the keys this task does not read

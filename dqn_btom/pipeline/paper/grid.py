@@ -7,8 +7,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-import yaml
-
 from dqn_btom import presets
 from dqn_btom.dqn.trainer import SEED_LIMIT
 
@@ -59,12 +57,7 @@ def load_grid_file(cls: type[T], path: str | Path, example: str, label: str) -> 
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"grid file {path} not found (the shipped one is {example})")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as error:
-        raise ValueError(f"grid file {path} is not valid YAML: {' '.join(str(error).split())}") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"grid file {path} must be a mapping of keys")
+    data = presets.read_mapping(path, "grid file")
     data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
     try:
         return presets.build(cls, data, label)

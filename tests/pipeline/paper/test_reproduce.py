@@ -83,7 +83,7 @@ QUICK_GRID = (GRIDS / "quick.yaml").read_text()
         (QUICK_GRID + "\nseeds: [-1]\n", "grid.seeds must be distinct integers in [0, 2147483648), got [-1]"),
         (QUICK_GRID + "\nseeds: [0, 0]\n", "grid.seeds must be distinct integers"),
         (QUICK_GRID + "\nacc: [unclosed\n", "is not valid YAML"),
-        ("- a list\n", "must be a mapping of keys"),
+        ("- a list\n", "must be a mapping, got list"),
     ],
 )
 def test_a_bad_grid_file_is_refused_in_one_line_before_any_run(tmp_path, capsys, text, message):
