@@ -3,6 +3,9 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
+# The grids' launch (pipeline/launch.py): make reproduce LAUNCHER=slurm LAUNCHER_SET="partition=cpu" JOBS=32
+LAUNCH  = $(if $(LAUNCHER),--launcher $(LAUNCHER)) $(if $(LAUNCHER_SET),--launcher-set $(LAUNCHER_SET)) \
+          $(if $(JOBS),--jobs $(JOBS))
 
 .PHONY: venv lock test test-fast lint format bench tensorboard mutation reproduce reproduce-quick reproduce-population safety clean
 
@@ -50,7 +53,7 @@ tensorboard: $(STAMP)
 
 # The paper's grid (grids/paper.yaml); a rerun reuses finished runs, FORCE=1 retrains them all.
 reproduce: $(STAMP)
-	$(VENV)/bin/dqn-btom-reproduce --grid grids/paper.yaml --results results $(if $(FORCE),--force)
+	$(VENV)/bin/dqn-btom-reproduce --grid grids/paper.yaml --results results $(if $(FORCE),--force) $(LAUNCH)
 
 # The safety campaign of the paper grid's learned ACCs: every lead preset, both weathers, every seed,
 # DRIVES per lead and weather (default 1000), into results/safety.md (run make reproduce first).
@@ -59,11 +62,11 @@ safety: $(STAMP)
 
 # One assistant for every driver (grids/population.yaml, issue 13): not part of the paper grid.
 reproduce-population: $(STAMP)
-	$(VENV)/bin/dqn-btom-population --grid grids/population.yaml --results results/population $(if $(FORCE),--force)
+	$(VENV)/bin/dqn-btom-population --grid grids/population.yaml --results results/population $(if $(FORCE),--force) $(LAUNCH)
 
 # The same pipeline on the quick preset: a couple of minutes, numbers that mean nothing.
 reproduce-quick: $(STAMP)
-	$(VENV)/bin/dqn-btom-reproduce --grid grids/quick.yaml --results results-quick $(if $(FORCE),--force)
+	$(VENV)/bin/dqn-btom-reproduce --grid grids/quick.yaml --results results-quick $(if $(FORCE),--force) $(LAUNCH)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache renders results-quick mutants

@@ -6,7 +6,6 @@ these lines with the machine they ran on.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -21,7 +20,7 @@ import cv2
 import numpy as np
 
 from dqn_btom.bench_grid import bench_grid
-from dqn_btom.pipeline import machine
+from dqn_btom.pipeline import cli, machine
 
 Result = dict[str, Any]
 
@@ -306,7 +305,7 @@ BENCHMARKS: dict[str, Callable[[float], Iterator[Result]]] = {
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="dqn-btom-bench", description=__doc__.splitlines()[0])
+    parser = cli.Parser(prog="dqn-btom-bench", description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=sorted(BENCHMARKS), help="run only these groups")
     parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per benchmark line")
     args = parser.parse_args(argv)

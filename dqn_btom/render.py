@@ -7,7 +7,6 @@ frame exactly as the agent receives it, ``hud_*.png`` the enlarged frame with th
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from collections.abc import Sequence
@@ -18,6 +17,7 @@ import numpy as np
 
 from dqn_btom import presets
 from dqn_btom.controllers import ConstantTimeGapController
+from dqn_btom.pipeline import cli
 from dqn_btom.world import CameraConfig, World, WorldConfig, Zone
 
 _ZONE_BGR = {
@@ -117,7 +117,7 @@ def render_drive(
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="dqn-btom-render", description=__doc__.splitlines()[0])
+    parser = cli.Parser(prog="dqn-btom-render", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--weather", default="clear_noon", help=f"one of {presets.available('weather')} or a .yaml"
     )

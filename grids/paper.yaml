@@ -17,5 +17,5 @@ acca: [agent.env.acc.world.camera.height=36, agent.env.acc.world.camera.width=64
        agent.env.acc.world.camera.fov_deg=40]
 # the safety campaign (dqn-btom-safety): drives per lead preset and weather, shared among the seeds
 safety_drives: 1000
-jobs: 2      # runs in parallel (Hydra's joblib launcher); jobs * threads <= cores
+# jobs: N caps the runs side by side; left out, as many as the cores allow (cores / threads)
 threads: 1   # torch threads per run

@@ -13,5 +13,5 @@ overrides: [agent.dqn.precision=bfloat16]
 acc: [experiment.episodes=600, experiment.learning_starts=400, experiment.eval_interval=1000,
       experiment.checkpoint_interval=3000]
 acca: []
-jobs: 2
+# jobs: N caps the runs side by side; left out, as many as the cores allow (cores / threads)
 threads: 1

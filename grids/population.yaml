@@ -45,5 +45,5 @@ weather_overrides:
 # the ACC in the car: the paper grid's learned ACC of the run's weather and seed (its ACC stage runs
 # first and reuses what `make reproduce` trained); `classical` drives the constant-time-gap controller
 acc: grids/paper.yaml
-jobs: 2
+# jobs: N caps the runs side by side; left out, as many as the cores allow (cores / threads)
 threads: 1

@@ -9,5 +9,5 @@ overrides: []
 acc: []
 acca: []
 safety_drives: 8   # the safety campaign: drives per lead and weather
-jobs: 2
+# jobs: N caps the runs side by side; left out, as many as the cores allow (cores / threads)
 threads: 1

@@ -18,6 +18,8 @@ from .pipeline.one_line import refused
 
 BAD_YAML = "name: [unclosed\n"
 PAPER_GRID = str(Path(__file__).resolve().parents[1] / "grids" / "paper.yaml")
+POPULATION_GRID = "population.yaml"  # the shipped one on the classical ACC, written beside bad.yaml
+POPULATION = (Path(__file__).resolve().parents[1] / "grids" / "population.yaml").read_text()
 
 
 def _eval_main(argv):
@@ -42,9 +44,25 @@ CASES = [
     # dqn-btom-reproduce
     (reproduce.main, ["--grid", "nowhere.yaml"], "grid file nowhere.yaml not found"),
     (reproduce.main, ["--grid", "bad.yaml"], "grid file bad.yaml is not valid YAML"),
+    (reproduce.main, ["--grid", PAPER_GRID, "--launcher", "pbs"], "invalid choice: 'pbs'"),
+    (reproduce.main, ["--grid", PAPER_GRID, "--jobs", "0"], "jobs must be an integer >= 1, got 0"),
+    (reproduce.main, ["--grid", PAPER_GRID, "--jobs", "nan"], "--jobs: invalid int value: 'nan'"),
+    (reproduce.main, ["--grid", PAPER_GRID, "--launcher-set", "partition"], "key=value"),
+    (
+        reproduce.main,
+        ["--grid", PAPER_GRID, "--launcher", "slurm", "--launcher-set", "partiton=cpu"],
+        "--launcher slurm --launcher-set: Could not override 'hydra.launcher.partiton'",
+    ),
+    (reproduce.main, ["--grid", PAPER_GRID, "--launcher-set", "n_jobs=abc"], "hydra.launcher.n_jobs=abc"),
     # dqn-btom-population
     (population.main, ["--grid", "nowhere.yaml"], "grid file nowhere.yaml not found"),
     (population.main, ["--grid", "bad.yaml"], "grid file bad.yaml is not valid YAML"),
+    (
+        population.main,
+        ["--grid", POPULATION_GRID, "--launcher", "slurm", "--jobs", "-2"],
+        "jobs must be an integer >= 1",
+    ),
+    (population.main, ["--grid", POPULATION_GRID, "--launcher-set", "hydra.run.dir=x"], "key=value"),
     # dqn-btom-safety
     (safety.main, ["--grid", "bad.yaml"], "grid file bad.yaml is not valid YAML"),
     (safety.main, ["--grid", PAPER_GRID, "--drives", "-5"], "--drives"),
@@ -81,6 +99,7 @@ def test_every_entry_point_refuses_bad_input_in_one_line_and_writes_nothing(
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(sys, "argv", list(sys.argv))  # the mains that read it get it back afterwards
     (tmp_path / "bad.yaml").write_text(BAD_YAML)
+    (tmp_path / POPULATION_GRID).write_text(POPULATION.replace("acc: grids/paper.yaml", "acc: classical"))
     error = refused(main, args, capsys)
     assert message in error, error
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]  # nothing written
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml", POPULATION_GRID]  # nothing written

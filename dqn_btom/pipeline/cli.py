@@ -3,11 +3,13 @@ overrides, and every run a command asks for validated before Hydra launches any 
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline.schema import unknown_key_hint
@@ -111,3 +113,10 @@ def explained(error: BaseException, combo: Sequence[str]) -> str:
         if hint:
             return hint
     return one_line(error)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, but a bad option is one line on stderr and exit status 2 (no usage block above it)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (--help lists the options)\n")

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from dqn_btom.dqn.precision import cpu_flags, native_bfloat16
+from dqn_btom.pipeline import runs
 
 
 def cpu_model() -> str:
@@ -57,6 +58,5 @@ def write_record(path: str | Path, record: dict[str, Any], started: float) -> di
         "machine": describe(),
         "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(record, indent=1) + "\n")
+    runs.write_atomic(path, json.dumps(record, indent=1) + "\n")
     return record

@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import shutil
 import time
 from enum import Enum
@@ -21,7 +22,7 @@ import yaml
 
 # Root keys that do not change a run's results (threads may change the last bits of a float, not the run).
 _NOT_KEYED = ("threads", "progress", "resume", "reuse", "checkpoint", "episodes")
-OUTPUTS = ("tensorboard", "checkpoints", "metrics.json", "train_summary.json", "config.yaml")
+OUTPUTS = ("tensorboard", "checkpoints", "metrics.json", "train_summary.json", "config.yaml", "job.json")
 
 
 class RunState(Enum):
@@ -108,3 +109,13 @@ def stamped(root: str | Path, name: str) -> Path:
     """A new record's path under ``root`` (``<root>/<name>-<date>-<time>.json``): a command that writes a
     record by default never overwrites one, tracked or not."""
     return Path(root) / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}.json"
+
+
+def write_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` (its folder made if missing) through a temporary file in the same folder
+    and ``os.replace``: a grid killed mid-write leaves the old file or the new one, never half of one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    temporary.write_text(text)
+    os.replace(temporary, path)

@@ -24,7 +24,7 @@ from torch.utils.tensorboard import SummaryWriter
 
 from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
 from dqn_btom.pipeline import config as builder
-from dqn_btom.pipeline import runs
+from dqn_btom.pipeline import launch, runs
 from dqn_btom.pipeline.cli import config_dirs, one_line, task_overrides, validate, with_config_dirs
 from dqn_btom.pipeline.evaluate import SEEDS, Policy, evaluate_policy
 from dqn_btom.pipeline.progress import FINISHED
@@ -52,7 +52,7 @@ def _save_config(resolved: dict[str, Any], key: str, inputs: dict[str, str], run
     overrides = list(HydraConfig.get().overrides.task)
     choices = {k: v for k, v in _choices().items() if k in _GROUPS}
     record = {"key": key, "inputs": inputs, "overrides": overrides, "choices": choices, "config": resolved}
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(record, sort_keys=False))
+    runs.write_atomic(run_dir / "config.yaml", yaml.safe_dump(record, sort_keys=False))
 
 
 class EpisodeCharts:
@@ -87,6 +87,7 @@ def _label(run_dir: Path) -> str:
 
 def _train(cfg: DictConfig) -> dict[str, Any]:
     started = time.perf_counter()
+    launch.follow_grid()
     run_dir = _run_dir()
     plan = builder.build_plan(cfg, _choices())
     resolved = builder.resolved(cfg)
@@ -101,6 +102,7 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
         runs.clear(run_dir)  # a fresh run: no stale curves or checkpoints of an earlier one
     run_dir.mkdir(parents=True, exist_ok=True)
     _save_config(resolved, key, inputs, run_dir)
+    launch.record_job(run_dir)
     charts = EpisodeCharts(plan.task, plan.frame_every)
     score = None
     if plan.task.best_score is not None:
@@ -119,7 +121,7 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
     trainer.agent.load_policy(best["agent"])  # what the ACCA and dqn-btom-eval use
     metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics)
     metrics.update({"global_step": summary["global_step"], "episodes_trained": summary["episodes"]})
-    (run_dir / "metrics.json").write_text(_json(metrics))
+    runs.write_atomic(run_dir / "metrics.json", _json(metrics))
     wall = time.perf_counter() - started
     print(f"run {_label(run_dir)}{FINISHED}{wall:.0f} s: {plan.task.headline(metrics)}", flush=True)
     with SummaryWriter(str(run_dir / "tensorboard")) as writer:
@@ -196,7 +198,7 @@ def evaluate_checkpoint(argv: Sequence[str]) -> tuple[Path, dict[str, Any]]:
     metrics.update({"checkpoint": str(path), "overrides": named, "episodes": cfg.episodes})
     out = path.parent.parent / ("eval-" + "_".join([*named, f"episodes={cfg.episodes}"]).replace("/", "-"))
     out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").write_text(_json(metrics))
+    runs.write_atomic(out / "metrics.json", _json(metrics))
     return out, metrics
 
 

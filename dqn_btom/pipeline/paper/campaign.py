@@ -25,7 +25,7 @@ from dqn_btom.dqn.threads import use_threads
 from dqn_btom.envs import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import LearnedACC
 from dqn_btom.envs.acc_shield import ShieldConfig
-from dqn_btom.pipeline import machine, runs
+from dqn_btom.pipeline import launch, machine, runs
 from dqn_btom.pipeline.evaluate import protocol_config
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir
 from dqn_btom.pipeline.safety import (
@@ -131,7 +131,7 @@ def campaign(grid: Grid, root: Path, plan: Campaign) -> dict[str, Any]:
     share = {s: plan.drives // n + (k < plan.drives % n) for k, s in enumerate(grid.seeds)}
     bests = learned_accs(grid, root)
     first = grid.weathers[0]
-    results = Parallel(n_jobs=grid.jobs)(
+    results = Parallel(n_jobs=launch.local_jobs(grid.jobs, grid.threads))(
         delayed(campaign_cell)(bests[c], plan, share[c[1]], c[1], grid.threads, c[0] == first) for c in cells
     )
     by_cell = dict(zip(cells, results, strict=True))

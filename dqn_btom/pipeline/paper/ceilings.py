@@ -13,7 +13,6 @@ line per measurement.
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from collections.abc import Sequence
@@ -27,6 +26,7 @@ from dqn_btom.controllers import DiscreteClassicalACC
 from dqn_btom.dqn import NetworkConfig, QNetwork
 from dqn_btom.dqn.threads import use_threads
 from dqn_btom.envs import ACCConfig
+from dqn_btom.pipeline import cli
 from dqn_btom.pipeline.evaluate import set_gap_tracking
 from dqn_btom.world import CameraConfig, World, WorldConfig
 
@@ -102,7 +102,7 @@ def control_ceiling(weather: str) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
+    parser = cli.Parser(
         prog="python -m dqn_btom.pipeline.paper.ceilings", description=__doc__.splitlines()[0]
     )
     parser.add_argument("--weathers", nargs="+", default=["clear_noon", "wet_sunset"])

@@ -28,7 +28,7 @@ class Grid:
     overrides: tuple[str, ...] = ()  # every run
     acc: tuple[str, ...] = ()  # ACC runs only
     acca: tuple[str, ...] = ()  # ACCA runs (and the baselines' envs) only
-    jobs: int = 2
+    jobs: int | None = None  # at most this many side by side (None: as the cores allow; pipeline/launch.py)
     threads: int = 1
     classical_acc: bool = True  # also: the assistant with the belief on the classical ACC (beyond the paper)
     safety_drives: int = 1000  # the safety campaign's drives per lead and weather (pipeline/paper/safety.py)
@@ -41,7 +41,7 @@ class Grid:
         if bad or len(set(self.seeds)) < len(self.seeds):
             seeds = list(self.seeds)
             raise ValueError(f"grid.seeds must be distinct integers in [0, {SEED_LIMIT}), got {seeds}")
-        if self.jobs < 1 or self.threads < 1:
+        if (self.jobs is not None and self.jobs < 1) or self.threads < 1:
             raise ValueError("grid.jobs and grid.threads must be >= 1")
         if self.safety_drives < len(self.seeds):
             raise ValueError(f"grid.safety_drives must be at least one per seed, got {self.safety_drives}")

@@ -347,6 +347,6 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
         "control_ceiling": ceilings,
         "per_run": data,
     }
-    (results / "summary.json").write_text(json.dumps(runs.finite(summary), indent=2, default=str))
+    runs.write_atomic(results / "summary.json", json.dumps(runs.finite(summary), indent=2, default=str))
     page.write(summary, results / "README.md")
     return summary

@@ -2,8 +2,8 @@
 
 Stages, each a plain command a user could type:
 
-1. ``dqn-btom-train -m agent=acc``: the ACC in every weather and seed (Hydra's joblib launcher runs
-   ``jobs`` runs at a time);
+1. ``dqn-btom-train -m agent=acc``: the ACC in every weather and seed, through the grid's launcher
+   (:mod:`dqn_btom.pipeline.launch`: joblib here by default, as many runs at a time as the cores allow);
 2. ``dqn-btom-train -m agent=acca``, once per weather: both drivers, pixels only and pixels + belief, each
    on the trained ACC of its weather and seed; then (``classical_acc``) pixels + belief on the classical
    ACC, which holds any set gap: what the assistant learns where the ACC can follow it;
@@ -18,20 +18,19 @@ Stages, each a plain command a user could type:
 Run folders are ``<runs>/<grid>/acc/<weather>-seed<k>`` and
 ``<runs>/<grid>/acca/<driver>-<weather>-belief_<True|False>[-classical]-seed<k>``. Every run is started with
 ``reuse=true``: a finished run of the same resolved config is kept, an interrupted one resumes; ``--force``
-retrains everything.
+retrains everything. One grid at a time holds a runs folder (a second is refused in one line); a grid
+killed at any point (kill -9 included: its sweeps die with it) and started again finishes with the
+numbers of an uninterrupted one.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import shlex
-import subprocess
-import sys
-import threading
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import asdict
+from collections.abc import Sequence
+from contextlib import nullcontext
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,8 +39,8 @@ from joblib import Parallel, delayed
 from dqn_btom.controllers import BASELINES, DiscreteClassicalACC, baseline_assistants
 from dqn_btom.envs.acca import ACCAEnv
 from dqn_btom.envs.acca_config import baseline_env_config
+from dqn_btom.pipeline import cli, launch, machine, runs
 from dqn_btom.pipeline import config as builder
-from dqn_btom.pipeline import machine, runs
 from dqn_btom.pipeline.cli import explained, sweep_combinations, task_overrides
 from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy
 from dqn_btom.pipeline.paper import campaign
@@ -53,11 +52,12 @@ from dqn_btom.pipeline.paper.grid import (
     Grid,
     acc_dir,
     acc_suffix,
+    acca_dir,
     accs,
     baselines_path,
     ceiling_path,
 )
-from dqn_btom.pipeline.progress import GridProgress, is_run_end, stage_of
+from dqn_btom.pipeline.progress import GridProgress, stage_of
 from dqn_btom.pipeline.tasks import acc_driving
 
 
@@ -65,16 +65,21 @@ def _csv(values: Sequence[Any]) -> str:
     return ",".join(str(v) for v in values)
 
 
-def train_commands(grid: Grid, root: Path, force: bool) -> list[list[str]]:
+def default_launch(grid: Grid) -> launch.Launch:
+    """The grid's jobs on this machine through joblib: as many as the cores allow, at most the grid's."""
+    return launch.plan("local", grid.threads, grid.jobs)
+
+
+def train_commands(grid: Grid, root: Path, force: bool, how: launch.Launch | None = None) -> list[list[str]]:
     """The training sweeps, as ``dqn-btom-train`` argument lists: the ACC, then the ACCA per weather on
-    that weather's ACCs, then (``classical_acc``) the ACCA with the belief on the classical ACC."""
+    that weather's ACCs, then (``classical_acc``) the ACCA with the belief on the classical ACC; each
+    launched ``how`` (:func:`default_launch` if not given)."""
     common = [
         f"experiment={grid.experiment}",
         f"threads={grid.threads}",
         "progress=false",
         f"reuse={str(not force).lower()}",
-        "hydra/launcher=local",
-        f"hydra.launcher.n_jobs={grid.jobs}",
+        *(how or default_launch(grid)).overrides(),
         *grid.overrides,
     ]
     acc_subdir = ACC_RUN.format(**IN_SWEEP)
@@ -163,8 +168,7 @@ def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[st
     episodes, seed = cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics
     for name, policy in baseline_assistants(c.gap_floor, c.gap_max, c.gap_step).items():
         record[name] = evaluate_policy(ACCAEnv(baseline_env_config(c)), policy.act, episodes, seed)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(runs.finite(record), indent=2))
+    runs.write_atomic(out, json.dumps(runs.finite(record), indent=2))
     return record
 
 
@@ -177,25 +181,48 @@ def evaluate_control_ceiling(grid: Grid, weather: str, out: Path) -> dict[str, A
     config = plan.env_config
     policy = DiscreteClassicalACC(config.accelerations, period=config.decision_period)
     record = acc_driving(config, policy.act, cfg.experiment.eval_episodes, grid.seeds[0] + SEEDS.metrics)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(runs.finite(record), indent=2))
+    runs.write_atomic(out, json.dumps(runs.finite(record), indent=2))
     return record
 
 
 # ------------------------------------------------------------------------------ the pipeline
-def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -> dict[str, Any]:
+def run_dirs(grid: Grid, root: Path) -> list[Path]:
+    """Every run folder the training sweeps fill."""
+    dirs = [acc_dir(root, w, s) for w in grid.weathers for s in grid.seeds]
+    for acc in accs(grid):
+        beliefs = USE_BELIEF if acc == "learned" else (True,)
+        dirs += [
+            acca_dir(root, d, w, b, s, acc)
+            for d in grid.drivers
+            for w in grid.weathers
+            for b in beliefs
+            for s in grid.seeds
+        ]
+    return dirs
+
+
+def reproduce(
+    grid: Grid, runs_root: Path, results: Path, force: bool = False, how: launch.Launch | None = None
+) -> dict[str, Any]:
+    """Train what is not trained yet, evaluate, write ``results``; one grid at a time per runs folder."""
+    root = (runs_root / grid.name).resolve()
+    how = how or default_launch(grid)
+    with launch.exclusive(root, "dqn-btom-reproduce"):
+        return _reproduce(replace(grid, jobs=how.jobs), root, results, force, how)
+
+
+def _reproduce(grid: Grid, root: Path, results: Path, force: bool, how: launch.Launch) -> dict[str, Any]:
     from dqn_btom.pipeline.paper import report
 
-    root = (runs_root / grid.name).resolve()
     started = time.perf_counter()
     commands = []
-    sweeps = train_commands(grid, root, force)
+    sweeps, dirs = train_commands(grid, root, force, how), run_dirs(grid, root)
     progress = GridProgress([stage_of(args) for args in sweeps], jobs=grid.jobs)
-    print(f"{progress.total} runs in {len(sweeps)} sweeps, {grid.jobs} at a time", flush=True)
+    print(f"{progress.total} runs in {len(sweeps)} sweeps; {how.line}", flush=True)
     for index, args in enumerate(sweeps):
         commands.append("dqn-btom-train " + shlex.join(args))
         print(f"\n$ {commands[-1]}", flush=True)
-        _run_sweep(args, lambda line, i=index: progress.run_ended(i, line))
+        launch.watched(dirs, launch.run_sweep, args, lambda line, i=index: progress.run_ended(i, line))
     jobs = [
         (_baseline_overrides(grid, root, d, w, s, acc), baselines_path(root, d, w, s, acc))
         for acc in accs(grid)
@@ -207,7 +234,8 @@ def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -
     if force:
         for _, out in jobs:
             out.unlink(missing_ok=True)
-    Parallel(n_jobs=grid.jobs)(delayed(evaluate_baselines)(o, out, grid.threads) for o, out in jobs)
+    pool = Parallel(n_jobs=launch.local_jobs(grid.jobs, grid.threads))
+    pool(delayed(evaluate_baselines)(o, out, grid.threads) for o, out in jobs)
     for weather in grid.weathers:
         evaluate_control_ceiling(grid, weather, ceiling_path(root, weather))
     print(f"\nthe safety campaign: {grid.safety_drives} drives per lead and weather", flush=True)
@@ -227,39 +255,6 @@ def reproduce(grid: Grid, runs_root: Path, results: Path, force: bool = False) -
     print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min); Table 1, clear weather:")
     print("\n".join(headline(summary)), flush=True)
     return summary
-
-
-def _run_sweep(args: Sequence[str], on_run_end: Callable[[str], str]) -> None:
-    """Run one ``dqn-btom-train -m`` sweep, passing its output through; after each line a run prints
-    as it ends, the overall progress line. Raises CalledProcessError if the sweep fails."""
-    command = [sys.executable, "-m", "dqn_btom.pipeline.train", *args]
-    with subprocess.Popen(command, stdout=subprocess.PIPE, text=True, bufsize=1) as child:
-        for line in child.stdout:
-            print(line, end="", flush=True)
-            if is_run_end(line):
-                print(on_run_end(line), flush=True)
-    if child.returncode:
-        raise subprocess.CalledProcessError(child.returncode, command)
-
-
-def run_sweeps_side_by_side(sweeps: Sequence[Sequence[str]], progress: GridProgress) -> None:
-    """Run the sweeps at once, each through :func:`_run_sweep` in a thread; the first failure is
-    raised once all have stopped."""
-    errors: list[BaseException] = []
-
-    def one(stage: int, args: Sequence[str]) -> None:
-        try:
-            _run_sweep(args, lambda line: progress.run_ended(stage, line))
-        except subprocess.CalledProcessError as error:
-            errors.append(error)
-
-    threads = [threading.Thread(target=one, args=(i, a)) for i, a in enumerate(sweeps)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
-    if errors:
-        raise errors[0]
 
 
 def headline(summary: dict[str, Any]) -> list[str]:
@@ -283,35 +278,45 @@ def _update_readme(summary: dict[str, Any], results: Path) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="dqn-btom-reproduce", description=__doc__.splitlines()[0])
+    parser = cli.Parser(prog="dqn-btom-reproduce", description=__doc__.splitlines()[0])
     parser.add_argument("--grid", default="grids/paper.yaml", help="the grid YAML file")
     parser.add_argument("--runs", default="runs/reproduce", help="where the run folders go")
     parser.add_argument("--results", default="results", help="where figures, tables and summary go")
     parser.add_argument("--force", action="store_true", help="retrain every run")
     parser.add_argument("--report-only", action="store_true", help="only rewrite the results folder")
+    launch.add_arguments(parser)
     args = parser.parse_args(argv)
     try:
         grid = Grid.load(args.grid)
+        how = launch.from_arguments(args, grid.threads, grid.jobs)
     except (ValueError, TypeError) as error:
         parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
+    root = (Path(args.runs) / grid.name).resolve()
     try:
-        check_stages(grid, (Path(args.runs) / grid.name).resolve())
+        check_stages(grid, root)
     except ValueError as error:
         parser.exit(2, f"dqn-btom-reproduce: error: grid file {args.grid}, {error}\n")
-    if args.report_only:
-        from dqn_btom.pipeline.paper import report
-
-        root = (Path(args.runs) / grid.name).resolve()
-        try:
-            summary = report.write(grid, root, Path(args.results), {"grid": asdict(grid), "runs": str(root)})
-            _update_readme(summary, Path(args.results))
-        except FileNotFoundError as error:
-            parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
-        return
     try:
-        reproduce(grid, Path(args.runs), Path(args.results), force=args.force)
-    except subprocess.CalledProcessError as error:
-        parser.exit(1, f"dqn-btom-reproduce: a stage failed (exit {error.returncode}); rerun to resume\n")
+        if args.report_only:
+            _report_only(grid, root, Path(args.results))
+            return
+        reproduce(grid, Path(args.runs), Path(args.results), force=args.force, how=how)
+    except launch.GridBusyError as error:
+        parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
+    except FileNotFoundError as error:
+        parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
+    except launch.SweepFailedError as error:
+        parser.exit(1, f"dqn-btom-reproduce: {error}\nrerun to resume: the finished runs are reused\n")
+
+
+def _report_only(grid: Grid, root: Path, results: Path) -> None:
+    """Rewrite ``results`` from the runs there are (FileNotFoundError naming the first one missing)."""
+    from dqn_btom.pipeline.paper import report
+
+    held = launch.exclusive(root, "dqn-btom-reproduce --report-only") if root.is_dir() else nullcontext()
+    with held:  # no runs folder: report.write names the first run missing, and no folder is made
+        summary = report.write(grid, root, results, {"grid": asdict(grid), "runs": str(root)})
+    _update_readme(summary, results)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -14,6 +13,7 @@ import yaml
 
 from dqn_btom import presets
 from dqn_btom.envs.acc_shield import ShieldConfig
+from dqn_btom.pipeline import cli
 from dqn_btom.pipeline.cli import one_line
 from dqn_btom.pipeline.paper.campaign import (
     DURATION,
@@ -151,7 +151,7 @@ def _pair(text: str) -> tuple[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="dqn-btom-safety", description=__doc__.splitlines()[0])
+    parser = cli.Parser(prog="dqn-btom-safety", description=__doc__.splitlines()[0])
     parser.add_argument("--grid", default="grids/paper.yaml", help="the grid whose learned ACCs drive")
     parser.add_argument("--runs", default="runs/reproduce", help="where the grid's runs are")
     parser.add_argument(

@@ -1,19 +1,15 @@
 """One cell of the population grid (:mod:`dqn_btom.pipeline.population.reproduce`): every held-out driver in
 one weather driven by one seed's assistant, the oracle, belief-greedy and production ACCs' fixed steps,
 then unannounced changes of driver with each belief variant (:mod:`dqn_btom.pipeline.population.evaluate`
-drives them); the cells evaluated in parallel (:func:`evaluate_cells`); and the calibrations' car, the
+drives them), each a job of :mod:`dqn_btom.pipeline.population.cell_job`; and the calibrations' car, the
 same cell's belief-greedy on training drivers (:func:`training_drives`)."""
 
 from __future__ import annotations
 
-import sys
-import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, Protocol, TextIO
-
-from joblib import Parallel, delayed
+from typing import Any, Protocol
 
 from dqn_btom.controllers import BeliefGreedyAssistant, FixedGapAssistant, OracleAssistant
 from dqn_btom.drivers.belief import BeliefConfig
@@ -109,37 +105,6 @@ def evaluate_cell(grid: CellGrid, runs_root: Path, weather: str, seed: int, thre
     if seed == grid.seeds[0]:
         out["trace"] = _trace(grid, dqn_envs[0], held, assistants["dqn_belief"], start + 5000)
     return runs.finite(out)
-
-
-def evaluate_cells(
-    grid: CellGrid, runs_root: Path, cells: list[tuple[str, int]], out: TextIO = sys.stdout
-) -> list[dict[str, Any]]:
-    """Every cell's evaluation, ``grid.jobs`` at a time, in the order of ``cells``; a line as each ends
-    (its assistant's success beside belief-greedy's) and the cells done, elapsed and left."""
-    started = time.perf_counter()
-    done: dict[tuple[str, int], dict[str, Any]] = {}
-    ends = Parallel(n_jobs=grid.jobs, return_as="generator_unordered")(
-        delayed(evaluate_cell)(grid, runs_root, w, s, grid.threads) for w, s in cells
-    )
-    for cell in ends:
-        done[cell["weather"], cell["seed"]] = cell
-        elapsed = time.perf_counter() - started
-        left = elapsed * (len(cells) - len(done)) / len(done)
-        rates = {
-            name: sum(r["success_rate"] for r in rows) / len(rows)
-            for name, rows in cell["steady"].items()
-            if name in ("dqn_belief", "belief_greedy")
-        }
-        success = ", ".join(f"{name} {rate:.1%}" for name, rate in rates.items())
-        status = (
-            f"{len(done)}/{len(cells)} cells, {elapsed / 60:.1f} min elapsed, about {left / 60:.1f} min left"
-        )
-        print(
-            f"{cell['weather']} seed {cell['seed']} evaluated: success {success} [{status}]",
-            file=out,
-            flush=True,
-        )
-    return [done[cell] for cell in cells]
 
 
 def belief_variant(belief: BeliefConfig, keys: dict[str, float]) -> BeliefConfig:

@@ -30,7 +30,7 @@ from joblib import Parallel, delayed
 from dqn_btom.drivers.belief import BeliefConfig, page_step
 from dqn_btom.drivers.model import NONE
 from dqn_btom.envs.acca import ACCAConfig, ACCAEnv
-from dqn_btom.pipeline import machine, runs
+from dqn_btom.pipeline import cli, launch, machine, runs
 from dqn_btom.pipeline.cli import one_line
 from dqn_btom.pipeline.population.cell import belief_variant, change_pairs, training_drives
 from dqn_btom.pipeline.population.evaluate import Change, Drive
@@ -214,7 +214,7 @@ def choose(summary: dict[str, list[dict[str, Any]]], budget: float) -> float | N
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
+    parser = cli.Parser(
         prog="python -m dqn_btom.pipeline.population.detector_calibration",
         description=__doc__.splitlines()[0],
     )
@@ -234,7 +234,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     grid = _checked(parser, args)
     runs_root = Path(args.runs)
     started = time.perf_counter()
-    cells = Parallel(n_jobs=grid.jobs)(
+    cells = Parallel(n_jobs=launch.local_jobs(grid.jobs, grid.threads))(
         delayed(calibrate_cell)(grid, runs_root, w, s, args.drivers, grid.threads, args.allowance)
         for w in grid.weathers
         for s in grid.seeds

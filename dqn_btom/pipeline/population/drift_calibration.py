@@ -15,7 +15,6 @@ default, the middle of the issue's 85–95%); the grid then sets it (``weather_o
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from collections.abc import Sequence
@@ -26,7 +25,7 @@ from typing import Any
 import numpy as np
 from joblib import Parallel, delayed
 
-from dqn_btom.pipeline import machine, runs
+from dqn_btom.pipeline import cli, launch, machine, runs
 from dqn_btom.pipeline.cli import one_line
 from dqn_btom.pipeline.population.cell import training_drives
 from dqn_btom.pipeline.population.evaluate import Drive, drive_metrics
@@ -90,7 +89,7 @@ def choose(summary: dict[str, list[dict[str, Any]]], target: float) -> dict[str,
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
+    parser = cli.Parser(
         prog="python -m dqn_btom.pipeline.population.drift_calibration", description=__doc__.splitlines()[0]
     )
     parser.add_argument("--grid", default="grids/population.yaml", help="the population grid YAML")
@@ -114,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     except (ValueError, TypeError) as error:
         parser.exit(2, f"{parser.prog}: error: {one_line(error)}\n")
     started = time.perf_counter()
-    cells = Parallel(n_jobs=grid.jobs)(
+    cells = Parallel(n_jobs=launch.local_jobs(grid.jobs, grid.threads))(
         delayed(cover_cell)(grid, Path(args.runs), w, s, d, args.drivers, grid.threads)
         for w in grid.weathers
         for d in args.drifts

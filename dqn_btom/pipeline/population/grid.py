@@ -44,7 +44,7 @@ class PopulationGrid:
     # the ACC in the car: "classical", or a grid file whose ACC stage trained it (the ACC of the run's
     # weather and seed drives; that stage runs first, and reuses what that grid already trained)
     acc: str = "grids/paper.yaml"
-    jobs: int = 2
+    jobs: int | None = None  # at most this many side by side (None: as the cores allow; pipeline/launch.py)
     threads: int = 1
 
     def __post_init__(self) -> None:
@@ -52,6 +52,8 @@ class PopulationGrid:
         if not self.seeds or not self.weathers or not self.fixed_steps:
             raise ValueError("population grid: seeds, weathers and fixed_steps must not be empty")
         for key in ("episodes", "eval_episodes", "change_after", "change_episodes", "jobs", "threads"):
+            if key == "jobs" and self.jobs is None:
+                continue
             if getattr(self, key) < 1:
                 raise ValueError(f"population grid: {key} must be >= 1, got {getattr(self, key)}")
         if self.change_after >= self.change_episodes * 15:

@@ -197,7 +197,7 @@ def write(meta: dict[str, Any], cells: Sequence[dict[str, Any]], results: Path) 
     summary = {**meta, **summarise(cells, acc_of(meta))}
     summary["targets"] = targets(summary)
     summary["held_out"] = {c["weather"]: c["drivers"] for c in cells if c["seed"] == cells[0]["seed"]}
-    (results / "summary.json").write_text(json.dumps(runs.finite(summary), indent=2))
+    runs.write_atomic(results / "summary.json", json.dumps(runs.finite(summary), indent=2))
     from dqn_btom.pipeline.population import figures, page
 
     figures.success_against_gap(summary, results / "success_vs_gap.png")

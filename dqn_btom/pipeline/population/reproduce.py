@@ -16,31 +16,39 @@ side and the ACC's decisions are batched across them (``evaluate.drive_many``).
 
 from __future__ import annotations
 
-import argparse
 import json
 import shlex
-import subprocess
 import time
 from collections.abc import Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
-from dqn_btom.pipeline import machine
+from dqn_btom.pipeline import cli, launch, machine, runs
 from dqn_btom.pipeline.cli import one_line
 from dqn_btom.pipeline.paper import reproduce
-from dqn_btom.pipeline.population.cell import RUN, evaluate_cells
+from dqn_btom.pipeline.paper.grid import acc_dir
+from dqn_btom.pipeline.population import cell_job
+from dqn_btom.pipeline.population.cell import RUN
 from dqn_btom.pipeline.population.grid import PopulationGrid, load_checked
 from dqn_btom.pipeline.progress import GridProgress, stage_of
 
 
-def train_commands(grid: PopulationGrid, runs_root: Path, force: bool) -> list[list[str]]:
+def default_launch(grid: PopulationGrid) -> launch.Launch:
+    """The grid's jobs on this machine through joblib: as many as the cores allow, at most the grid's."""
+    return launch.plan("local", grid.threads, grid.jobs)
+
+
+def train_commands(
+    grid: PopulationGrid, runs_root: Path, force: bool, how: launch.Launch | None = None
+) -> list[list[str]]:
     """The training sweeps, as ``dqn-btom-train`` arguments: one per weather (a learned ACC's checkpoint
     is the weather's own, which a sweep over weathers cannot name), run side by side with a share of the
-    jobs each. The ACC stage of the ``acc`` grid, if any, comes before them (always ``reuse=true``: it
-    is that grid's, retrained by its own ``--force``)."""
+    jobs each, launched ``how``. The ACC stage of the ``acc`` grid, if any, comes before them (always
+    ``reuse=true``: it is that grid's, retrained by its own ``--force``)."""
     root = (runs_root / grid.name).resolve()
-    jobs = max(1, grid.jobs // len(grid.weathers))
+    how = how or default_launch(grid)
+    jobs = launch.share(how, len(grid.weathers))
     commands = []
     for weather in grid.weathers:
         base = [o for o in grid.run_overrides(weather, "${seed}", runs_root) if not o.startswith("seed=")]
@@ -52,8 +60,7 @@ def train_commands(grid: PopulationGrid, runs_root: Path, force: bool) -> list[l
                 f"threads={grid.threads}",
                 "progress=false",
                 f"reuse={str(not force).lower()}",
-                "hydra/launcher=local",
-                f"hydra.launcher.n_jobs={jobs}",
+                *how.overrides(jobs),
                 f"hydra.sweep.dir={root / 'acca'}",
                 "hydra.sweep.subdir=" + RUN.format(weather=weather, seed="${seed}"),
             ]
@@ -61,36 +68,94 @@ def train_commands(grid: PopulationGrid, runs_root: Path, force: bool) -> list[l
     return commands
 
 
-def acc_command(grid: PopulationGrid, runs_root: Path) -> list[str] | None:
-    """The ``acc`` grid's ACC sweep (None for the classical ACC)."""
+def acc_command(grid: PopulationGrid, runs_root: Path, how: launch.Launch | None = None) -> list[str] | None:
+    """The ``acc`` grid's ACC sweep (None for the classical ACC), launched ``how``."""
     acc_grid = grid.acc_grid
     if acc_grid is None:
         return None
-    return reproduce.train_commands(acc_grid, (runs_root / acc_grid.name).resolve(), force=False)[0]
+    how = how or default_launch(grid)
+    return reproduce.train_commands(acc_grid, (runs_root / acc_grid.name).resolve(), False, how)[0]
+
+
+def cell_command(
+    grid_file: str, grid: PopulationGrid, runs_root: Path, force: bool, how: launch.Launch
+) -> list[str]:
+    """The evaluation cells as one sweep of :mod:`dqn_btom.pipeline.population.cell_job`, every weather x
+    seed a job, launched ``how``."""
+    root = (runs_root / grid.name).resolve()
+    return [
+        "-m",
+        f"grid={Path(grid_file).resolve()}",
+        f"runs={runs_root.resolve()}",
+        f"cell.weather={','.join(grid.weathers)}",
+        f"cell.seed={','.join(str(s) for s in grid.seeds)}",
+        f"threads={grid.threads}",
+        f"force={str(force).lower()}",
+        *how.overrides(),
+        f"hydra.sweep.dir={root / 'cells'}",
+    ]
 
 
 # ------------------------------------------------------------------------------ the pipeline
-def reproduce_population(grid: PopulationGrid, runs_root: Path, results: Path, force: bool) -> dict[str, Any]:
+def reproduce_population(
+    grid: PopulationGrid,
+    runs_root: Path,
+    results: Path,
+    force: bool,
+    how: launch.Launch | None = None,
+    grid_file: str = "grids/population.yaml",
+) -> dict[str, Any]:
+    """Train what is not trained yet, evaluate every cell, write ``results``; one grid per runs folder."""
+    root = (runs_root / grid.name).resolve()
+    how = how or default_launch(grid)
+    with launch.exclusive(root, "dqn-btom-population"):
+        return _reproduce(replace(grid, jobs=how.jobs), grid_file, runs_root, results, force, how)
+
+
+def _reproduce(
+    grid: PopulationGrid, grid_file: str, runs_root: Path, results: Path, force: bool, how: launch.Launch
+) -> dict[str, Any]:
     from dqn_btom.pipeline.population import report
 
     root = (runs_root / grid.name).resolve()
     started = time.perf_counter()
     commands = []
-    acc = acc_command(grid, runs_root)
+    print(how.line, flush=True)
+    acc = acc_command(grid, runs_root, how)
     if acc is not None:
         commands.append("dqn-btom-train " + shlex.join(acc))
-        progress = GridProgress([stage_of(acc)], jobs=grid.acc_grid.jobs)
+        progress = GridProgress([stage_of(acc)], jobs=how.jobs)
         print(f"the ACC ({grid.acc}'s, reused where trained): {progress.total} runs\n$ {commands[-1]}")
-        reproduce._run_sweep(acc, lambda line: progress.run_ended(0, line))
-    sweeps = train_commands(grid, runs_root, force)
+        acc_grid = grid.acc_grid
+        acc_runs = [
+            acc_dir((runs_root / acc_grid.name).resolve(), w, s) for w in grid.weathers for s in grid.seeds
+        ]
+        launch.watched(acc_runs, launch.run_sweep, acc, lambda line: progress.run_ended(0, line))
+    sweeps = train_commands(grid, runs_root, force, how)
     commands += ["dqn-btom-train " + shlex.join(args) for args in sweeps]
-    progress = GridProgress([stage_of(args) for args in sweeps], jobs=grid.jobs)
-    print(f"\nthe assistants: {progress.total} runs, {grid.jobs} at a time", flush=True)
+    progress = GridProgress([stage_of(args) for args in sweeps], jobs=how.jobs)
+    print(f"\nthe assistants: {progress.total} runs", flush=True)
     print("\n".join(f"$ {command}" for command in commands[-len(sweeps) :]), flush=True)
-    reproduce.run_sweeps_side_by_side(sweeps, progress)
+    assistants = [root / "acca" / RUN.format(weather=w, seed=s) for w in grid.weathers for s in grid.seeds]
+    launch.watched(assistants, launch.run_sweeps_side_by_side, sweeps, progress)
     cells = [(w, s) for w in grid.weathers for s in grid.seeds]
     print(f"\nevaluating {len(cells)} assistants on the held-out drivers, with the baselines", flush=True)
-    results_cells = evaluate_cells(grid, runs_root, cells)
+    args = cell_command(grid_file, grid, runs_root, force, how)
+    commands.append(f"python -m {CELL_JOB} " + shlex.join(args))
+    print(f"$ {commands[-1]}", flush=True)
+    done = iter(range(1, len(cells) + 1))
+    started_cells = time.perf_counter()
+
+    def cell_ended(line: str) -> str:
+        k = next(done)
+        elapsed = time.perf_counter() - started_cells
+        left = elapsed * (len(cells) - k) / k
+        return f"[{k}/{len(cells)} cells, {elapsed / 60:.1f} min elapsed, about {left / 60:.1f} min left]"
+
+    records = [cell_job.record_path(runs_root, grid.name, w, s) for w, s in cells]
+    jobs = [p.parent for p in records]
+    launch.watched(jobs, launch.run_sweep, args, cell_ended, CELL_JOB, _is_cell_end, marker="cell.json")
+    results_cells = [json.loads(p.read_text())["cell"] for p in records]
     wall = time.perf_counter() - started
     meta = {
         "grid": asdict(grid),
@@ -100,15 +165,22 @@ def reproduce_population(grid: PopulationGrid, runs_root: Path, results: Path, f
         "machine": machine.describe(),
         "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
-    (root / "cells.json").write_text(json.dumps({"meta": meta, "cells": results_cells}))
+    runs.write_atomic(root / "cells.json", json.dumps({"meta": meta, "cells": results_cells}))
     summary = report.write(meta, results_cells, results)
     print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min)", flush=True)
     print("\n".join(report.headline(summary)), flush=True)
     return summary
 
 
+CELL_JOB = "dqn_btom.pipeline.population.cell_job"
+
+
+def _is_cell_end(line: str) -> bool:
+    return line.startswith("cell ") and (" finished in " in line or line.rstrip().endswith(" reused"))
+
+
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="dqn-btom-population", description=__doc__.splitlines()[0])
+    parser = cli.Parser(prog="dqn-btom-population", description=__doc__.splitlines()[0])
     parser.add_argument("--grid", default="grids/population.yaml", help="the grid YAML file")
     parser.add_argument("--runs", default="runs/reproduce", help="where the run folders go")
     parser.add_argument("--results", default="results/population", help="where the table and figures go")
@@ -118,9 +190,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         help="retrain every assistant (the ACCs are the acc grid's: its own --force retrains them)",
     )
     parser.add_argument("--report-only", action="store_true", help="rewrite the results from the last cells")
+    launch.add_arguments(parser)
     args = parser.parse_args(argv)
     try:
         grid, _ = load_checked(args.grid)
+        how = launch.from_arguments(args, grid.threads, grid.jobs)
     except (ValueError, TypeError) as error:
         parser.exit(2, f"dqn-btom-population: error: {one_line(error)}\n")
     if args.report_only:
@@ -135,9 +209,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         report.write(saved["meta"], saved["cells"], Path(args.results))
         return
     try:
-        reproduce_population(grid, Path(args.runs), Path(args.results), force=args.force)
-    except subprocess.CalledProcessError as error:
-        parser.exit(1, f"dqn-btom-population: training failed (exit {error.returncode}); rerun to resume\n")
+        reproduce_population(grid, Path(args.runs), Path(args.results), args.force, how, args.grid)
+    except launch.GridBusyError as error:
+        parser.exit(2, f"dqn-btom-population: error: {error}\n")
+    except launch.SweepFailedError as error:
+        parser.exit(1, f"dqn-btom-population: {error}\nrerun to resume: what finished is reused\n")
 
 
 if __name__ == "__main__":

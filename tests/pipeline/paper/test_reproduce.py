@@ -194,31 +194,6 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
     }
 
 
-def test_sweeps_side_by_side_all_run_and_the_first_failure_is_raised_after_they_stop(monkeypatch):
-    import threading
-
-    from dqn_btom.pipeline.paper import reproduce
-    from dqn_btom.pipeline.progress import GridProgress, Stage
-
-    both = threading.Barrier(2, timeout=10)  # each sweep waits for the other: they must run at once
-    finished = []
-
-    def sweep(args, on_run_end):
-        both.wait()
-        if args[0] == "bad":
-            raise subprocess.CalledProcessError(3, args)
-        threading.Event().wait(0.05)  # ends after the bad one failed
-        on_run_end("run x finished in 1 s")
-        finished.append(args[0])
-
-    monkeypatch.setattr(reproduce, "_run_sweep", sweep)
-    progress = GridProgress([Stage(1, 1, 1), Stage(1, 1, 1)])
-    with pytest.raises(subprocess.CalledProcessError) as error:
-        reproduce.run_sweeps_side_by_side([["bad"], ["good"]], progress)
-    assert error.value.returncode == 3
-    assert finished == ["good"] and progress.done == 1  # the good sweep ran to its end
-
-
 def test_the_baselines_keep_their_keep_action_where_the_learner_sets_in_its_place(tmp_path):
     overrides = ["agent=acca", "agent.use_belief=true", "agent.env.set_to=belief", "experiment=paper"]
     keepless = evaluate_baselines([*overrides, "agent.env.keep_action=false"], tmp_path / "a.json", 1)

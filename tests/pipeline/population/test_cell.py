@@ -1,13 +1,10 @@
 """One cell of the population grid: each assistant drives the env it speaks, and a belief variant
-changes only the change model it names; the cells are evaluated in parallel, in their order."""
-
-import io
+changes only the change model it names."""
 
 from dqn_btom.controllers import FixedGapAssistant
 from dqn_btom.drivers.belief import BeliefConfig
 from dqn_btom.envs.acca import KEEP, SET, ACCAConfig, ACCAEnv
 from dqn_btom.pipeline.population import cell
-from dqn_btom.pipeline.population.grid import PopulationGrid
 
 
 def test_a_belief_variant_keeps_the_assistants_drift_and_names_only_its_change_model():
@@ -39,26 +36,3 @@ def test_with_keep_every_assistant_drives_the_same_env_but_the_oracle():
     paper = ACCAConfig()  # the paper's three actions: the oracle steps too, on the same env
     assert all(c is paper for c in cell.env_configs(paper).values())
     assert cell.baselines(paper)["oracle"]({}, {"set_gap": 5.0, "preferred_gap": 5.1}) == KEEP
-
-
-def test_the_evaluation_prints_a_line_as_each_cell_ends_and_keeps_the_cells_order(tmp_path, monkeypatch):
-    def fake_cell(grid, runs_root, weather, seed, threads):
-        import time
-
-        (runs_root / f"ended-{seed}").touch()
-        waited = time.perf_counter()  # the first cell ends last: it waits for the others (at most 60 s)
-        while seed == 0 and len(list(runs_root.glob("ended-*"))) < 3 and time.perf_counter() - waited < 60:
-            time.sleep(0.05)
-        time.sleep(0.5 if seed == 0 else 0.0)  # the others' results on their way first
-        rows = [{"success_rate": 0.5 + 0.1 * seed}, {"success_rate": 0.7 + 0.1 * seed}]
-        return {"weather": weather, "seed": seed, "steady": {"dqn_belief": rows, "oracle": rows}}
-
-    monkeypatch.setattr(cell, "evaluate_cell", fake_cell)
-    grid = PopulationGrid(seeds=(0, 1, 2), weathers=("clear_noon",), acc="classical", jobs=2)
-    cells = [("clear_noon", s) for s in grid.seeds]
-    out = io.StringIO()
-    results = cell.evaluate_cells(grid, tmp_path, cells, out)
-    assert [(c["weather"], c["seed"]) for c in results] == cells
-    lines = out.getvalue().splitlines()
-    assert len(lines) == 3 and lines[-1].startswith("clear_noon seed 0 evaluated: success dqn_belief 60.0%")
-    assert [line.split("[")[1].split(" cells")[0] for line in lines] == ["1/3", "2/3", "3/3"]
