@@ -35,7 +35,11 @@ SETTLE, MOVING = 10.0, 3.0  # s before the error counts; m/s below which a time 
 
 
 class Greedy(ShieldedLearnedACC):
-    """The Q-network's greedy action, no shield."""
+    """The Q-network's greedy action, no shield: once per decision period."""
+
+    def __init__(self, agent, config, shield=None):  # noqa: ANN001, ANN204
+        super().__init__(agent, config, shield)
+        self.period = config.decision_period
 
     def decide(self, envs, slots, records):  # noqa: ANN001, ANN201  (the Driver protocol)
         answers = self.agent.q_and_aux_many([envs[i].observation() for i in slots])
@@ -49,10 +53,11 @@ class OnTruth(ShieldedLearnedACC):
         answers = self.agent.q_and_aux_many([envs[i].observation() for i in slots])
         actions = []
         for i, (q_values, _) in zip(slots, answers, strict=True):
-            w, shield = envs[i].world, self._shields[i].shield
-            before = shield.interventions
-            actions.append(shield.choose(q_values, w.distance, w.ego_speed, w.time, bool(w.lead_braking)))
-            records[i].interventions += shield.interventions - before
+            w, shielded = envs[i].world, self._shields[i]
+            before = shielded.shield.interventions
+            truth = (w.distance, bool(w.lead_braking), w.ego_speed, w.time)
+            actions.append(shielded.decide_on(q_values, *truth))
+            records[i].interventions += shielded.shield.interventions - before
         return actions
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from typing import Any
 
 import numpy as np
@@ -78,8 +78,11 @@ LIT_ABOVE, DARK_BELOW = 0.85, 0.25
 class ShieldedACC:
     """A trained ACC's greedy actions through :class:`PerceivedDistanceShield`, which reads the distance
     the DQN's own auxiliary head perceives in the frame (``ACCEnv.AUX_TARGETS``), never the true one.
-    Called as ``policy(obs, info)`` (a rollout's policy) it reads the env's clock from ``info``, so each
-    episode starts afresh."""
+    It is asked every ``check`` seconds (the shield's ``check_every``, dividing the decision period): on
+    the ACC's decision grid the Q-network's ranking decides; in between the shield keeps the action held
+    unless it became unsafe. It drives the env of :meth:`env_config` (one step per check). Called as
+    ``policy(obs, info)`` (a rollout's policy) it reads the env's clock from ``info``, so each episode
+    starts afresh."""
 
     _DISTANCE = ACCEnv.AUX_TARGETS.index("distance_50m")
     _LIGHTS = ACCEnv.AUX_TARGETS.index("brake_lights")
@@ -98,11 +101,19 @@ class ShieldedACC:
                 "acc_shield.enabled=false drives it unshielded"
             )
         self.agent = agent
-        period, config_ = config.decision_period, shield or ShieldConfig()
-        self.shield = PerceivedDistanceShield(config.accelerations, period, config_)
+        shield = shield or ShieldConfig()
+        self.check, self.ticks = checks(config, shield)
+        period = config.decision_period
+        self.shield = PerceivedDistanceShield(config.accelerations, period, shield, self.check)
+        self._tick, self._held, self._time = 0, 0, None
+
+    def env_config(self, config: ACCConfig) -> ACCConfig:
+        """``config`` (the ACC's own) with a step per check: the env this ACC drives through its shield."""
+        return replace(config, decision_period=self.check, max_steps=config.max_steps * self.ticks)
 
     def reset(self) -> None:
         self.shield.reset()
+        self._tick, self._time = 0, None
 
     def act(self, obs: Mapping[str, Any], time: float | None = None) -> int:
         """The shielded action; ``time`` (the world's clock) tells the shield of a gap in its control."""
@@ -111,8 +122,26 @@ class ShieldedACC:
 
     def decide(self, q_values: np.ndarray, aux: np.ndarray, speed: float, time: float | None = None) -> int:
         """The shielded action from the agent's own Q-values and affordances (computed for many drives in
-        one batch, say): the shield reads the distance they perceive."""
-        return self.shield.choose(q_values, self.perceived_distance(aux), speed, time, self.brake_lights(aux))
+        one batch, say): the shield reads the distance and brake lights they perceive."""
+        lights = self.brake_lights(aux)
+        return self.decide_on(q_values, self.perceived_distance(aux), lights, speed, time)
+
+    def decide_on(
+        self, q_values: np.ndarray, distance: float, lights: bool | None, speed: float, time: float | None
+    ) -> int:
+        """The shielded action on a ``distance`` and brake ``lights`` however read (the true ones, for a
+        ceiling). A check that is not one ``check`` after the last (a new episode, a driver who drove) is
+        a decision of the Q-network."""
+        if time is not None and (self._time is None or abs(time - self._time - self.check) > 1e-6):
+            self._tick = 0
+        self._time = time
+        ranking = np.asarray(q_values, dtype=np.float64)
+        if self._tick % self.ticks:  # between the Q-network's decisions: the held action comes first
+            ranking = ranking.copy()
+            ranking[self._held] = ranking.max() + 1.0
+        self._held = self.shield.choose(ranking, distance, speed, time, lights)
+        self._tick += 1
+        return self._held
 
     @classmethod
     def perceived_distance(cls, aux: np.ndarray) -> float:
@@ -131,6 +160,24 @@ class ShieldedACC:
 
     def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
         return self.act(obs, float(info["time"]))
+
+
+def checks(config: ACCConfig, shield: ShieldConfig) -> tuple[float, int]:
+    """The shield's check interval (s) on an ACC of ``config`` and the checks per decision; ValueError in
+    one line where ``check_every`` does not divide the decision period, or where frames stacked a period
+    apart would be stacked a check apart instead."""
+    period = config.decision_period
+    ticks = round(period / min(shield.check_every, period))
+    if abs(ticks * shield.check_every - period) > 1e-9 and shield.check_every < period:
+        raise ValueError(
+            f"acc_shield.check_every must divide the decision period {period} s, got {shield.check_every}"
+        )
+    if ticks > 1 and config.frame_stack > 1:
+        raise ValueError(
+            f"acc_shield.check_every={shield.check_every} needs frame_stack 1 (the stacked frames are a "
+            f"decision period apart); set acc_shield.check_every={period}"
+        )
+    return period / ticks, ticks
 
 
 class LearnedACC:
@@ -167,7 +214,9 @@ class LearnedACC:
             ) from None
         shield = shield or ShieldConfig()
         self.shielded = ShieldedACC(self.agent, acc_env.config, shield) if shield.enabled else None
-        self._period = round(acc_env.config.decision_period / acc_env.config.world.dynamics.dt)
+        # the ACC acts once per decision period, through its shield once per check (ShieldedACC)
+        every = acc_env.config.decision_period if self.shielded is None else self.shielded.check
+        self._period = round(every / acc_env.config.world.dynamics.dt)
         self._accelerations = acc_env.config.accelerations
         self._steps, self._accel = 0, 0.0
         self._decider: Any = self.agent

@@ -2,11 +2,12 @@
 
 The learned ACC decides once per decision period from one frame. :class:`PerceivedDistanceShield` reads
 what the ACC's own auxiliary head perceives in each frame (dqn_btom/dqn/networks.py) — the distance to
-the lead and whether its brake lights are lit — and the ego's speed, and nothing else. At each decision
-it keeps the Q-network's action if that action is safe in the sense of Responsibility-Sensitive Safety's
-longitudinal rule (Shalev-Shwartz et al., 2017): holding it for one period and then braking at the ego's
-limit keeps the ego ``margin`` behind a lead that brakes at ``lead_brake`` from now, all the way to a
-stop ``standstill`` behind it. Otherwise it takes the safe action the Q-network ranks highest (the
+the lead and whether its brake lights are lit — and the ego's speed, and nothing else. At each check
+(``check_every``: once per decision period by default) it keeps the action the Q-network chose, or
+holds, if that action is safe in the sense of Responsibility-Sensitive Safety's longitudinal rule
+(Shalev-Shwartz et al., 2017): holding it until the next check and then braking at the ego's limit keeps
+the ego ``margin`` behind a lead that brakes at ``lead_brake`` from now, all the way to a stop
+``standstill`` behind it. Otherwise it takes the safe action the Q-network ranks highest (the
 shield of shielded reinforcement learning, Alshiekh et al. 2018), or the hardest brake.
 
 What the rule needs from perception, and why. The distance it trusts is the perceived one less
@@ -39,7 +40,11 @@ class ShieldConfig:
     at the worst case's closest approach; ``standstill``: m kept where both have stopped, behind a lead
     seen braking or slower than ``crawl`` (m/s) — one the ego is about to stop behind, at a distance the
     ACC reads well. An ego that stopped within ``standstill + resume`` of the lead waits until it sees
-    the lead that far again, driving away, its brake lights dark."""
+    the lead that far again, driving away, its brake lights dark. ``check_every`` (s, dividing the ACC's
+    decision period; the period by default): how often the shield reads a new frame and checks the
+    action held — the Q-network still decides once per period, but a hold the shield may cut short
+    commits the ego for ``check_every`` only, the rule's reaction time (at 0.5 s the ACC's perception is
+    not good enough for it: docs/notebook/learned_acc.md, "A shield that checks twice a period")."""
 
     enabled: bool = True
     lead_brake: float = 3.0
@@ -53,6 +58,7 @@ class ShieldConfig:
     standstill: float = 6.0
     crawl: float = 3.0
     resume: float = 3.0
+    check_every: float = 1.0
 
     def error(self, distance: float) -> float:
         """The most a perceived ``distance`` may be off (m): ``distance_error``, and beyond ``error_from``
@@ -108,9 +114,16 @@ def worst_case_gaps(
 class PerceivedDistanceShield:
     """Keeps, one decision ahead, room to stop behind the lead as the ACC perceives it."""
 
-    def __init__(self, accelerations: Sequence[float], period: float, config: ShieldConfig) -> None:
+    def __init__(
+        self, accelerations: Sequence[float], period: float, config: ShieldConfig, check: float | None = None
+    ) -> None:
+        """``period``: the ACC's decision period, which the lead's speed is measured over; ``check``: the
+        time between the frames it is given and the hold it checks (the period by default)."""
         self.accelerations = np.asarray(accelerations, dtype=np.float64)
         self.period, self.config = float(period), config
+        self.check = self.period if check is None else float(check)
+        self.ticks = round(self.period / self.check)  # frames per period
+        self._keep = 2 * self.ticks + 1  # the frames two periods span
         self.interventions = 0
         self.reset()
 
@@ -138,23 +151,28 @@ class PerceivedDistanceShield:
         """The greedy action if it is safe, else the best-ranked safe one, else the hardest brake.
         ``brake_lights``: whether the ACC reads them lit, dark, or cannot tell (None: the lead may be
         braking, but no braking onset is inferred from it). ``time`` (s, the world's clock): a decision
-        that is not one period after the last starts the estimate afresh — a new episode, or a driver
+        that is not one check after the last starts the estimate afresh — a new episode, or a driver
         who drove in between."""
         if time is not None:
-            if self._time is not None and abs(time - self._time - self.period) > 1e-6:
+            if self._time is not None and abs(time - self._time - self.check) > 1e-6:
                 self.reset()
             self._time = time
         trusted, lead_speed = self.estimate(distance, speed, brake_lights)
         c, hardest = self.config, int(np.argmin(self.accelerations))
         # a stopped ego drives on once it sees the lead far enough, its brake lights surely dark: the image
-        # of a lead close in reads it far, and its lights as neither lit nor dark
-        if speed < 0.5 and trusted < c.standstill + c.resume:
+        # of a lead close in reads it far (the distance standing still as the ego rolls on), and its
+        # lights as neither lit nor dark. Checked more often than once a period, one hard brake no longer
+        # stops an ego slower than ``crawl``: within ``standstill + resume`` of a lead slower still it
+        # stops all the same (one hard brake for a period stops it from there)
+        shorter = self.check < self.period
+        crawling = speed < 0.5 or (shorter and speed < c.crawl and lead_speed < c.crawl)
+        if crawling and trusted < c.standstill + c.resume:
             self._stopped = True
         elif self._stopped and trusted >= c.standstill + c.resume and brake_lights is False and self._away():
             self._stopped = False
         ranked = [int(a) for a in np.argsort(-np.asarray(q_values, dtype=np.float64), kind="stable")]
         if not self._stopped:
-            closest, final = worst_case_gaps(trusted, speed, self.accelerations, lead_speed, c, self.period)
+            closest, final = worst_case_gaps(trusted, speed, self.accelerations, lead_speed, c, self.check)
             keep = c.standstill if lead_speed < c.crawl or self._lit[-1] else c.margin
             for action in ranked:
                 if closest[action] >= c.margin and final[action] >= keep:
@@ -164,58 +182,73 @@ class PerceivedDistanceShield:
         return hardest
 
     def _away(self) -> bool:
-        """Whether the perceived distance grew at each of the last two decisions: a lead driving away,
+        """Whether the perceived distance grew over each of the last two periods: a lead driving away,
         not one misread far once or read at one wrong distance while both stand."""
-        r = self._raw
-        return len(r) == 3 and r[0] < r[1] < r[2]
+        r, t = self._raw, self.ticks
+        return len(r) == self._keep and r[0] < r[t] < r[-1]
+
+    def _capped(self, perceived: float, brake_lights: bool | None) -> float:
+        """The lead's position read now, no farther than it could have got: a lead speeding up from its
+        last estimate at ``lead_accel`` gets no farther in a period, and one that shows brake lights does
+        not speed up, so one frame read far is not a lead driving off (capped against the frame a period
+        back, so a misread creeps no faster per second however often the frames come)."""
+        c, t = self.config, self.ticks
+        back = min(t, len(self._positions))
+        span = back * self.check
+        speeding = 0.0 if brake_lights else c.lead_accel * span**2 / 2
+        farthest = self._positions[-back] + self._lead_speed * span + speeding
+        slack = 2 * c.error(farthest - self._odometry)  # the error where the lead can be, not where read
+        return min(self._odometry + perceived, farthest + slack)
 
     def estimate(self, perceived: float, speed: float, brake_lights: bool | None) -> tuple[float, float]:
         """The distance trusted (perceived less its error, and no farther than a lead could have pulled
         away) and the lower bound on the lead's speed now. ``brake_lights`` None: the frame may show
         them lit."""
-        c, period = self.config, self.period
+        c, period, check, t, keep = self.config, self.period, self.check, self.ticks, self._keep
         dark, lit = brake_lights is False, brake_lights is True
-        self._raw = [*self._raw, perceived][-3:]
+        self._raw = [*self._raw, perceived][-keep:]
         if self._speed is None:  # the first frame: steady following is a guess, not a measurement
             self._speed, self._positions, self._dark, self._lit = speed, [perceived], [dark], [lit]
             self._errors = [c.error(perceived)]
             self._lead_speed, self._bound = speed, speed
             return max(perceived - self._errors[0], 0.0), speed
-        self._odometry += (self._speed + speed) / 2 * period
+        self._odometry += (self._speed + speed) / 2 * check
         self._speed = speed
-        # a lead speeding up from its last estimate at ``lead_accel`` gets no farther than this, and one that
-        # shows brake lights does not speed up: one frame read far is not a lead driving off
-        speeding = 0.0 if brake_lights else c.lead_accel * period**2 / 2
-        farthest = self._positions[-1] + self._lead_speed * period + speeding
-        slack = 2 * c.error(farthest - self._odometry)  # the error where the lead can be, not where read
-        position = min(self._odometry + perceived, farthest + slack)
+        position = self._capped(perceived, brake_lights)
         error = c.error(position - self._odometry)
-        self._positions = [*self._positions, position][-3:]
-        self._errors, self._dark = [*self._errors, error][-3:], [*self._dark, dark][-3:]
-        self._lit = [*self._lit, lit][-3:]
+        self._positions = [*self._positions, position][-keep:]
+        self._errors, self._dark = [*self._errors, error][-keep:], [*self._dark, dark][-keep:]
+        self._lit = [*self._lit, lit][-keep:]
         p, errors = self._positions, self._errors
         # the lead's mean speed over a window is its speed at the window's middle; since then it may have
         # slowed at ``dark_decel`` (no frame in the window may show brake lights) or at ``lead_brake``; the
-        # window's ends are each read at most their error off
-        spans = [k for k in (1, 2) if len(p) > k]
-        rates = [(p[-1] - p[-1 - k]) / (k * period) for k in spans]
+        # window's ends are each read at most their error off; the windows span one and two periods
+        spans = [k for k in (1, 2) if len(p) > k * t]
+        if not spans:  # less than a period of frames: the shortest window there is
+            spans, unit = [1], (len(p) - 1) * check
+        else:
+            unit = period
+        ends = [min(k * t, len(p) - 1) for k in spans]
+        rates = [(p[-1] - p[-1 - e]) / (k * unit) for k, e in zip(spans, ends, strict=True)]
         self._lead_speed = max(rates[-1], 0.0)
-        braking = self._lit[-1] or self._lit[-2]
-        unsure = not braking and not (self._dark[-1] and self._dark[-2])
+        recent = slice(-min(t + 1, len(p)), None)  # the frames of the last period
+        braking = any(self._lit[recent])
+        unsure = not braking and not all(self._dark[recent])
         slowing = c.lead_brake if braking or unsure else c.dark_decel
         # two frames a period apart react to a lead that began to brake; three, two periods apart, are
         # not fooled by one frame read far: behind a lead that may brake the bound is the lower of both
         bounds = [
-            rate - (errors[-1] + errors[-1 - k]) / (k * period) - slowing * k * period / 2
-            for rate, k in zip(rates, spans, strict=True)
+            rate - (errors[-1] + errors[-1 - e]) / (k * unit) - slowing * k * unit / 2
+            for rate, k, e in zip(rates, spans, ends, strict=True)
         ]
         bound = min(bounds) if braking else bounds[0] if unsure else bounds[-1]
         trusted = position - self._odometry - error
-        if braking and not self._lit[-2]:  # the first frame that shows the lights: no more than braking
-            travel, _ = _travel(self._bound, -c.lead_brake, period)  # so from the last bound allows
+        first_lit = self._lit[-1] and not any(self._lit[-min(t + 1, len(p)) : -1])
+        if first_lit:  # the first frame that shows the lights: no more than braking from the last bound
+            travel, _ = _travel(self._bound, -c.lead_brake, check)  # allows since the last frame
             reckoned = p[-2] - errors[-2] + travel - self._odometry
-            bound, trusted = min(bound, self._bound - c.lead_brake * period), min(trusted, reckoned)
+            bound, trusted = min(bound, self._bound - c.lead_brake * check), min(trusted, reckoned)
         elif braking:  # while it brakes it slows no more than ``lead_brake`` from the last bound
-            bound = max(bound, self._bound - c.lead_brake * period)
+            bound = max(bound, self._bound - c.lead_brake * check)
         self._bound = max(bound, 0.0)
         return max(trusted, 0.0), self._bound

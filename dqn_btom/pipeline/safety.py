@@ -25,7 +25,7 @@ from scipy import stats
 
 from dqn_btom.controllers import DiscreteClassicalACC
 from dqn_btom.envs import ACCConfig, ACCEnv
-from dqn_btom.envs.acc_policies import ShieldedACC
+from dqn_btom.envs.acc_policies import ShieldedACC, checks
 from dqn_btom.envs.acc_shield import ShieldConfig, worst_case_gaps
 from dqn_btom.world import LeadProfile
 
@@ -108,6 +108,7 @@ class Driver(Protocol):
     """Chooses the next action of every live drive at a decision."""
 
     looks: bool  # whether it reads the dashcam (else no frame is rendered for it)
+    period: float  # s between its decisions
 
     def reset(self, count: int) -> None: ...
 
@@ -117,12 +118,14 @@ class Driver(Protocol):
 
 
 class ShieldedLearnedACC:
-    """A learned ACC's greedy Q-values, for all live drives in one batch, each through its own shield."""
+    """A learned ACC's greedy Q-values, for all live drives in one batch, each through its own shield;
+    asked at every check of the shield (twice a decision period by default: :class:`ShieldedACC`)."""
 
     looks = True
 
     def __init__(self, agent: Any, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
         self.agent, self.config, self.shield = agent, config, shield or ShieldConfig()
+        self.period, _ = checks(config, self.shield)
         self._shields: list[ShieldedACC] = []
 
     def reset(self, count: int) -> None:
@@ -158,6 +161,7 @@ class ClassicalOnActions:
     def __init__(self, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
         self.policy = DiscreteClassicalACC(config.accelerations, period=config.decision_period)
         self.config, self.shield = config, shield or ShieldConfig()
+        self.period = config.decision_period
 
     def reset(self, count: int) -> None:
         pass
@@ -219,10 +223,11 @@ def _row(env: ACCEnv, record: DriveRecord) -> dict[str, float]:
 def run_drives(
     config: ACCConfig, driver: Driver, starts: Sequence[DriveStart], batch: int = 64, trace: bool = False
 ) -> list[DriveRecord]:
-    """Every start driven for ``config.time_limit`` seconds (or to a collision), ``batch`` at a time."""
+    """Every start driven for ``config.time_limit`` seconds (or to a collision), ``batch`` at a time, the
+    driver asked every ``driver.period`` seconds."""
     envs = [ACCEnv(config) for _ in range(min(batch, len(starts)))]
-    steps = round(config.decision_period / config.world.dynamics.dt)
-    decisions = math.ceil(config.time_limit / config.decision_period - 1e-9)
+    steps = round(driver.period / config.world.dynamics.dt)
+    decisions = math.ceil(config.time_limit / driver.period - 1e-9)
     out: list[DriveRecord] = []
     for first in range(0, len(starts), batch):
         chunk = starts[first : first + batch]

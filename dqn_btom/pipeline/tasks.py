@@ -88,7 +88,7 @@ def _acca_charts(steps: list[dict[str, Any]], info: dict[str, Any], env: Any) ->
 
 
 def acc_driving(
-    config: ACCConfig, act: Policy, episodes: int, seed: int, shielded: Policy | None = None
+    config: ACCConfig, act: Policy, episodes: int, seed: int, shielded: ShieldedACC | None = None
 ) -> dict[str, Any]:
     """Beyond the greedy episodes: how an ACC holds stepped set gaps behind the paper's lead, and whether
     it collides behind braking leads (the learned ACC and the control ceiling alike); for a learned ACC,
@@ -97,9 +97,10 @@ def acc_driving(
         "tracking": set_gap_tracking(config, act, seed=seed),
         "lead_safety": lead_safety(config, act, episodes=episodes, seed=seed),
     }
-    if shielded is not None:
-        out["tracking_shielded"] = set_gap_tracking(config, shielded, seed=seed)
-        out["lead_safety_shielded"] = lead_safety(config, shielded, episodes=episodes, seed=seed)
+    if shielded is not None:  # a step per check of the shield, the Q-network deciding once per period
+        checked = shielded.env_config(config)
+        out["tracking_shielded"] = set_gap_tracking(checked, shielded, seed=seed)
+        out["lead_safety_shielded"] = lead_safety(checked, shielded, episodes=episodes, seed=seed)
     return out
 
 

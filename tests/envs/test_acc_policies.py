@@ -48,12 +48,54 @@ def test_the_shield_reads_the_perceived_distance_and_every_episode_starts_afresh
     policy.shield.reset = lambda: resets.append(1) or original_reset()
     reckless = lambda obs, info: int(np.argmax(CONFIG.accelerations))  # noqa: E731
     alone = lead_safety(CONFIG, reckless, episodes=3, seed=0)
-    shielded = lead_safety(CONFIG, policy, episodes=3, seed=0)
+    shielded = lead_safety(policy.env_config(CONFIG), policy, episodes=3, seed=0)  # a step per check
     for lead in ("follow_leading_vehicle", "hard_braking"):
         assert alone[lead]["collision_rate"] == 1.0
     assert shielded["follow_leading_vehicle"]["collision_rate"] == 0.0
     assert len(resets) == 3 * 3 - 1  # a fresh estimate for every episode after the very first
     assert agent.calls > 0
+
+
+class Scripted(PerfectPerception):
+    """Perfect perception whose Q-network ranks the actions by a script, one ranking per call."""
+
+    def __init__(self, rankings) -> None:
+        super().__init__()
+        self.rankings = list(rankings)
+
+    def q_and_aux(self, obs):
+        _, aux = super().q_and_aux(obs)
+        return np.asarray(self.rankings.pop(0), dtype=float), aux
+
+
+def test_between_the_q_networks_decisions_the_shield_keeps_the_held_action_while_it_is_safe():
+    twice = ShieldConfig(check_every=0.5)  # the shield checks twice per decision period
+    env = ACCEnv(ShieldedACC(PerfectPerception(), CONFIG, twice).env_config(CONFIG))
+    n = len(CONFIG.accelerations)
+    coast = CONFIG.accelerations.index(0.0)
+    wants_coast = [1.0 if a == coast else 0.0 for a in range(n)]
+    wants_hardest = [float(a) for a in range(n)]  # the hardest acceleration ranked first
+    agent = Scripted([wants_coast, wants_hardest, wants_hardest, wants_coast])
+    agent.env = env
+    policy = ShieldedACC(agent, CONFIG, twice)
+    assert (policy.check, policy.ticks, env.config.decision_period) == (0.5, 2, 0.5)
+    obs, info = env.reset(seed=0, options={"set_gap": 2.0, "initial_distance": 60.0, "ego_speed": 8.0})
+    chosen = []
+    for _ in range(4):
+        chosen.append(policy(obs, info))
+        obs, _, _, _, info = env.step(chosen[-1])
+    # far behind the lead every action is safe: the Q-network's choice at each decision (ticks 0 and 2),
+    # held at the check between, whatever the network would rank first there
+    assert chosen == [coast, coast, n - 1, n - 1]
+
+
+def test_a_check_interval_that_does_not_divide_the_decision_period_is_refused_in_one_line():
+    with pytest.raises(ValueError, match="check_every must divide the decision period 1.0 s, got 0.3"):
+        ShieldedACC(PerfectPerception(), CONFIG, ShieldConfig(check_every=0.3))
+    stacked = ACCConfig(world=CONFIG.world, set_gap_range=(1.2, 3.0), frame_stack=2)
+    with pytest.raises(ValueError, match="needs frame_stack 1"):
+        ShieldedACC(PerfectPerception(), stacked, ShieldConfig(check_every=0.5))
+    assert ShieldedACC(PerfectPerception(), stacked).ticks == 1  # the default: once per decision period
 
 
 def test_an_acc_without_an_affordance_head_is_refused_in_one_line():

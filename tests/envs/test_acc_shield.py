@@ -26,12 +26,15 @@ def drive(
 ):
     """A 30 s drive behind ``lead`` of a policy whose Q-values are ``q_values`` (by default it always
     wants to accelerate); the shield sees ``perceive(true distance)`` and, with ``lights``, the brake
-    lights as the frame shows them. Returns (collided, final distance, final ego speed)."""
+    lights as the frame shows them, at every one of its checks. Returns (collided, final distance, final
+    ego speed)."""
+    check = 1.0 if shield is None else shield.check
     config = ACCConfig(
         world=WorldConfig(lead=lead, camera=CameraConfig(height=16, width=32)),
         set_gap=set_gap,
         initial_gap_range=(set_gap, set_gap),
-        max_steps=30,
+        max_steps=round(30 / check),
+        decision_period=check,
     )
     env = ACCEnv(config)
     _, info = env.reset(seed=0)
@@ -49,8 +52,8 @@ def drive(
     return info["collision"], info["distance"], info["ego_speed"]
 
 
-def make_shield(**keys) -> PerceivedDistanceShield:
-    return PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig(**keys))
+def make_shield(check: float = 1.0, **keys) -> PerceivedDistanceShield:
+    return PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig(**keys), check=check)
 
 
 def test_the_worst_case_is_rss_kinematics():
@@ -66,12 +69,34 @@ def test_the_worst_case_is_rss_kinematics():
     assert final[1] == pytest.approx(30.0 - 64 / 7, abs=0.05)
 
 
+@pytest.mark.parametrize("check", [1.0, 0.5, 0.25])
 @pytest.mark.parametrize("lead", ["constant", "follow_leading_vehicle", "stop_and_go", "sinusoidal"])
-def test_a_reckless_policy_collides_alone_and_not_through_the_shield(lead):
-    # every lead here brakes no harder than the shield's 3 m/s^2
+def test_a_reckless_policy_collides_alone_and_not_through_the_shield(lead, check):
+    # every lead here brakes no harder than the shield's 3 m/s^2; the shield checking once, twice or four
+    # times per decision period
     assert drive(lead, None)[0] is True or lead in ("constant", "sinusoidal")
-    collided, distance, _ = drive(lead, make_shield())
+    collided, distance, _ = drive(lead, make_shield(check))
     assert collided is False and distance > 0
+
+
+def test_a_shorter_check_lets_the_ego_follow_closer_behind_the_same_lead():
+    # a hold the shield may cut short after 0.5 s commits the ego for less: at the floor behind the
+    # constant lead a reckless policy ends closer through a shield that checks twice a period
+    _, once, _ = drive("constant", make_shield(1.0))
+    _, twice, _ = drive("constant", make_shield(0.5))
+    assert twice < once
+
+
+def test_a_crawling_ego_stops_behind_a_slow_lead_though_its_distance_reads_as_standing_still():
+    # close in, the image reads a stopped lead at about the same distance while the ego rolls on (seen in
+    # the campaign: 7.8 m read for 6.5 m ... 1 m); an ego slower than crawl within standstill + resume of a
+    # lead slower still stops, and stays stopped while the reading does not grow
+    shield = make_shield(0.5)
+    for k, (distance, speed) in enumerate([(12.0, 4.0), (10.5, 3.5), (9.2, 2.9)]):
+        shield.choose(RECKLESS, distance, speed, 0.5 * k, False)
+    hardest = int(np.argmin(ACTIONS))
+    chosen = [shield.choose(RECKLESS, 7.8, speed, 1.5 + 0.5 * k, False) for k, speed in enumerate([2.0, 1.0])]
+    assert chosen == [hardest, hardest]
 
 
 @pytest.mark.parametrize("lead, braking", [("follow_leading_vehicle", 3.0), ("hard_braking", 5.0)])

@@ -10,6 +10,8 @@ import pytest
 
 from dqn_btom.pipeline import launch
 
+from .summaries import numbers
+
 
 def test_on_this_machine_the_jobs_are_the_cores_over_the_threads_at_most_the_grid_files():
     assert launch.plan("local", threads=1, available=16).jobs == 16
@@ -60,6 +62,8 @@ def test_a_second_grid_on_the_same_runs_folder_is_refused_and_a_killed_one_frees
         import sys, time
         from pathlib import Path
         from dqn_btom.pipeline import launch
+
+from .summaries import numbers
         with launch.exclusive(Path({str(tmp_path)!r}), "the first grid"):
             print("held", flush=True)
             time.sleep(60)
@@ -129,20 +133,6 @@ MINI = (  # the quick grid on one weather and driver: every stage, the campaign 
     .replace("drivers: [aggressive, conservative]", "drivers: [aggressive]")
     .replace("safety_drives: 8", "safety_drives: 4")
 )
-_UNMEASURED = ("wall_time", "finished_at", "machine", "commands", "seconds", "_s")
-
-
-def _numbers(value):
-    """A summary without what measures the run rather than the results: times, the machine, commands."""
-    if isinstance(value, dict):
-        return {
-            k: _numbers(v)
-            for k, v in value.items()
-            if not any(k.startswith(u) or k.endswith(u) for u in _UNMEASURED)
-        }
-    if isinstance(value, list):
-        return [_numbers(v) for v in value]
-    return value
 
 
 def _grid(cwd, *args, check=True):
@@ -173,20 +163,18 @@ def _left_running(cwd, wait=15.0):
 
 
 def _summary(cwd):
-    return _numbers(json.loads((cwd / "results" / "summary.json").read_text()))
+    return numbers(json.loads((cwd / "results" / "summary.json").read_text()))
 
 
-@pytest.mark.slow(minutes=5)
-def test_the_grid_gives_the_same_numbers_through_submitit_and_after_a_kill_9_and_a_rerun(tmp_path):
-    local, submitit, killed = (tmp_path / n for n in ("local", "submitit", "killed"))
-    for folder in (local, submitit, killed):
+@pytest.mark.slow(minutes=3)
+def test_a_grid_killed_with_kill_9_and_run_again_gives_the_numbers_of_an_uninterrupted_one(tmp_path):
+    # (the same grid through submitit_local: the quick grid's test, tests/pipeline/paper/test_reproduce.py)
+    local, killed = tmp_path / "local", tmp_path / "killed"
+    for folder in (local, killed):
         folder.mkdir()
         (folder / "mini.yaml").write_text(MINI)
     first = _grid(local)
     assert f"launcher local: {launch.local_jobs(None, 1)} jobs side by side (" in first.stdout  # the cores
-    _grid(submitit, "--launcher", "submitit_local")
-    assert _summary(submitit) == _summary(local)
-    assert list((submitit / "runs" / "mini" / "acc").glob(".submitit/*/*_log.out"))  # each job logged there
     # kill -9 of the grid as the first assistant run ends, its partner still training, then a rerun
     command = [sys.executable, "-m", "dqn_btom.pipeline.paper.reproduce", "--grid", "mini.yaml"]
     command += ["--runs", "runs", "--results", "results"]

@@ -122,6 +122,7 @@ class _Unshielded:
 
     def __init__(self, config):
         self.action = int(np.argmax(config.accelerations))
+        self.period = config.decision_period
 
     def reset(self, count):
         pass

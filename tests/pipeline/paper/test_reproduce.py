@@ -15,6 +15,7 @@ from dqn_btom.pipeline.paper.report import LABELS
 from dqn_btom.pipeline.paper.reproduce import evaluate_baselines, main, train_commands
 
 from ..one_line import refused
+from ..summaries import numbers
 
 GRIDS = Path(__file__).resolve().parents[3] / "grids"
 
@@ -136,7 +137,7 @@ def reproduce(cwd: Path, *args: str) -> subprocess.CompletedProcess:
     return result
 
 
-@pytest.mark.slow(minutes=3.5)
+@pytest.mark.slow(minutes=6)
 def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(tmp_path):
     reproduce(tmp_path, "--runs", "runs", "--results", "results")
     results = tmp_path / "results"
@@ -192,6 +193,14 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
     assert {k: kept[k] for k in ("wall_time_s", "machine", "commands", "finished_at")} == {
         k: measured[k] for k in ("wall_time_s", "machine", "commands", "finished_at")
     }
+    # the same grid through submitit's local executor (issue 44: `make reproduce-quick
+    # LAUNCHER=submitit_local`): one process per job, logged as on a cluster, the same numbers
+    (tmp_path / "submitit").mkdir()
+    reproduce(tmp_path / "submitit", "--runs", "runs", "--results", "results", "--launcher", "submitit_local")
+    through = json.loads((tmp_path / "submitit" / "results" / "summary.json").read_text())
+    assert numbers(through) == numbers(measured)
+    assert "hydra/launcher=submitit_local" in through["commands"][0]
+    assert list((tmp_path / "submitit" / "runs" / "quick" / "acc").glob(".submitit/*/*_log.out"))
 
 
 def test_the_baselines_keep_their_keep_action_where_the_learner_sets_in_its_place(tmp_path):
