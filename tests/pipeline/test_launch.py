@@ -62,8 +62,6 @@ def test_a_second_grid_on_the_same_runs_folder_is_refused_and_a_killed_one_frees
         import sys, time
         from pathlib import Path
         from dqn_btom.pipeline import launch
-
-from .summaries import numbers
         with launch.exclusive(Path({str(tmp_path)!r}), "the first grid"):
             print("held", flush=True)
             time.sleep(60)
@@ -193,13 +191,20 @@ def test_a_grid_killed_with_kill_9_and_run_again_gives_the_numbers_of_an_uninter
     assert _summary(killed) == _summary(local)
 
 
-def test_a_second_grid_on_a_busy_runs_folder_is_refused_in_one_line(tmp_path):
+def test_a_second_grid_started_on_the_same_runs_folder_is_refused_in_one_line(tmp_path):
     (tmp_path / "mini.yaml").write_text(MINI)
-    with launch.exclusive(tmp_path / "runs" / "mini", "dqn-btom-reproduce"):
+    command = [sys.executable, "-m", "dqn_btom.pipeline.paper.reproduce", "--grid", "mini.yaml"]
+    command += ["--runs", "runs", "--results", "results"]
+    first = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE, text=True)
+    try:
+        assert "runs in 3 sweeps; launcher local" in first.stdout.readline()  # it holds the folder now
         busy = _grid(tmp_path, check=False)
-    assert busy.returncode == 2
-    assert busy.stderr.count("\n") == 1 and "is in use by dqn-btom-reproduce (pid" in busy.stderr
-    assert sorted(p.name for p in (tmp_path / "runs" / "mini").iterdir()) == [launch.LOCK]
+    finally:
+        first.kill()
+        first.wait()
+    assert busy.returncode == 2 and busy.stderr.count("\n") == 1
+    assert "runs/mini is in use by dqn-btom-reproduce (pid " in busy.stderr
+    assert not (tmp_path / "results").exists()  # the second wrote nothing
 
 
 POPULATION_MINI = """
