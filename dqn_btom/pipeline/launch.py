@@ -231,8 +231,9 @@ def watched(
         run(*args)
     except subprocess.CalledProcessError as error:
         left = unfinished(job_dirs, marker)
+        jobs = f"{len(left)} job{'s' if len(left) != 1 else ''}"
         raise SweepFailedError(
-            f"a sweep failed (exit {error.returncode}); {len(left)} jobs did not finish:\n" + "\n".join(left)
+            f"a sweep failed (exit {error.returncode}); {jobs} did not finish:\n" + "\n".join(left)
         ) from None
 
 

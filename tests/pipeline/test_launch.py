@@ -97,6 +97,23 @@ def test_the_jobs_a_failed_sweep_left_are_named_with_their_logs(tmp_path):
     assert launch.unfinished([done], marker="cell.json") == [f"  {done} did not finish (its output is above)"]
 
 
+def test_a_failed_sweep_is_reported_with_the_jobs_it_left_and_a_finished_one_passes(tmp_path):
+    done, left = tmp_path / "done", tmp_path / "left"
+    done.mkdir()
+    (done / "metrics.json").write_text("{}")
+
+    def fails(code):
+        raise subprocess.CalledProcessError(code, ["sweep"])
+
+    with pytest.raises(launch.SweepFailedError) as error:
+        launch.watched([done, left], fails, 3)
+    assert (
+        str(error.value)
+        == f"a sweep failed (exit 3); 1 job did not finish:\n  {left} did not finish (not started)"
+    )
+    launch.watched([done, left], lambda: None)  # a sweep that ends well raises nothing
+
+
 def test_sweeps_side_by_side_all_run_and_the_first_failure_is_raised_after_they_stop(monkeypatch):
     import threading
 
