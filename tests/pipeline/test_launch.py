@@ -181,13 +181,19 @@ def _summary(cwd):
     return numbers(json.loads((cwd / "results" / "summary.json").read_text()))
 
 
+def _checkouts(tmp_path, grid_file, text, *names):
+    """A folder per name under ``tmp_path``, each holding the grid file ``grid_file`` with ``text``."""
+    folders = [tmp_path / name for name in names]
+    for folder in folders:
+        folder.mkdir()
+        (folder / grid_file).write_text(text)
+    return folders
+
+
 @pytest.mark.slow(minutes=3)
 def test_a_grid_killed_with_kill_9_and_run_again_gives_the_numbers_of_an_uninterrupted_one(tmp_path):
     # (the same grid through submitit_local: the quick grid's test, tests/pipeline/paper/test_reproduce.py)
-    local, killed = tmp_path / "local", tmp_path / "killed"
-    for folder in (local, killed):
-        folder.mkdir()
-        (folder / "mini.yaml").write_text(MINI)
+    local, killed = _checkouts(tmp_path, "mini.yaml", MINI, "local", "killed")
     first = _grid(local)
     assert f"launcher local: {launch.local_jobs(None, 1)} jobs side by side (" in first.stdout  # the cores
     # kill -9 of the grid as the first assistant run ends, its partner still training, then a rerun
@@ -249,10 +255,7 @@ def _population(cwd, *args):
 
 @pytest.mark.slow(minutes=3)
 def test_the_population_grid_gives_the_same_numbers_through_submitit_its_cells_jobs_of_their_own(tmp_path):
-    local, submitit = tmp_path / "local", tmp_path / "submitit"
-    for folder in (local, submitit):
-        folder.mkdir()
-        (folder / "popmini.yaml").write_text(POPULATION_MINI)
+    local, submitit = _checkouts(tmp_path, "popmini.yaml", POPULATION_MINI, "local", "submitit")
     first = _population(local)
     assert first.stdout.count("cell clear_noon seed ") == 2 and "[2/2 cells, " in first.stdout
     _population(submitit, "--launcher", "submitit_local")
