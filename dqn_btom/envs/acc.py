@@ -301,6 +301,7 @@ class ACCEnv(gym.Env):
             "distance": world.distance,
             "lead_speed": world.lead_speed,
             "lead_accel": world.lead_accel,
+            "lead_braking": world.lead_braking,
             "ego_speed": world.ego_speed,
             "set_gap": self.set_gap,
             "time": world.time,

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from dqn_btom import presets
-from dqn_btom.controllers import ConstantTimeGapController
+from dqn_btom.controllers import ConstantTimeGapController, DiscreteClassicalACC
 from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET, ACCConfig, ACCEnv
 from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig
 
@@ -160,6 +160,27 @@ class ShieldedACC:
 
     def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
         return self.act(obs, float(info["time"]))
+
+
+class RuledClassicalACC:
+    """The true-state classical controller on the ACC's discrete actions (``DiscreteClassicalACC``)
+    through the shield's rule, fed the true distance and brake lights: what the rule itself costs a
+    controller that perceives perfectly — the ceiling of a learned ACC through its shield. Called as
+    ``policy(obs, info)`` once per decision period; the rule starts afresh with each drive's clock."""
+
+    def __init__(self, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
+        period = config.decision_period
+        self.classical = DiscreteClassicalACC(config.accelerations, period=period)
+        self.shield = PerceivedDistanceShield(config.accelerations, period, shield or ShieldConfig())
+        self._accelerations = np.asarray(config.accelerations, dtype=np.float64)
+
+    def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
+        wanted = self.classical.act(obs, info)
+        # the rule keeps the controller's action when it is safe, else the safe one nearest to it
+        ranking = -np.abs(self._accelerations - self._accelerations[wanted])
+        ranking[wanted] = 1.0
+        speed, time = float(obs["speed"][0]), float(info["time"])
+        return self.shield.choose(ranking, info["distance"], speed, time, bool(info["lead_braking"]))
 
 
 def checks(config: ACCConfig, shield: ShieldConfig) -> tuple[float, int]:

@@ -40,11 +40,15 @@ class ShieldConfig:
     at the worst case's closest approach; ``standstill``: m kept where both have stopped, behind a lead
     seen braking or slower than ``crawl`` (m/s) — one the ego is about to stop behind, at a distance the
     ACC reads well. An ego that stopped within ``standstill + resume`` of the lead waits until it sees
-    the lead that far again, driving away, its brake lights dark. ``check_every`` (s, dividing the ACC's
-    decision period; the period by default): how often the shield reads a new frame and checks the
-    action held — the Q-network still decides once per period, but a hold the shield may cut short
-    commits the ego for ``check_every`` only, the rule's reaction time (at 0.5 s the ACC's perception is
-    not good enough for it: docs/notebook/learned_acc.md, "A shield that checks twice a period")."""
+    the lead that far again, driving away, its brake lights dark — or, where the frame cannot tell its
+    lights (a far lead in the wet), until it reads the lead ``resume_unsure`` m away and pulling away at
+    ``crawl`` or faster over each of the last two periods (without it a wet ACC stood still for good
+    behind a lead that drove off: docs/notebook/learned_acc.md, "Moving leads"). ``check_every`` (s,
+    dividing the ACC's decision period; the period by default): how often the shield reads a new frame
+    and checks the action held — the Q-network still decides once per period, but a hold the shield may
+    cut short commits the ego for ``check_every`` only, the rule's reaction time (at 0.5 s the ACC's
+    perception is not good enough for it: docs/notebook/learned_acc.md, "A shield that checks twice a
+    period")."""
 
     enabled: bool = True
     lead_brake: float = 3.0
@@ -58,6 +62,7 @@ class ShieldConfig:
     standstill: float = 6.0
     crawl: float = 3.0
     resume: float = 3.0
+    resume_unsure: float = 25.0
     check_every: float = 1.0
 
     def error(self, distance: float) -> float:
@@ -159,8 +164,8 @@ class PerceivedDistanceShield:
             self._time = time
         trusted, lead_speed = self.estimate(distance, speed, brake_lights)
         c, hardest = self.config, int(np.argmin(self.accelerations))
-        # a stopped ego drives on once it sees the lead far enough, its brake lights surely dark: the image
-        # of a lead close in reads it far (the distance standing still as the ego rolls on), and its
+        # a stopped ego drives on once it sees the lead far enough and driving away (``_resumes``): the
+        # image of a lead close in reads it far (the distance standing still as the ego rolls on), and its
         # lights as neither lit nor dark. Checked more often than once a period, one hard brake no longer
         # stops an ego slower than ``crawl``: within ``standstill + resume`` of a lead slower still it
         # stops all the same (one hard brake for a period stops it from there)
@@ -168,7 +173,7 @@ class PerceivedDistanceShield:
         crawling = speed < 0.5 or (shorter and speed < c.crawl and lead_speed < c.crawl)
         if crawling and trusted < c.standstill + c.resume:
             self._stopped = True
-        elif self._stopped and trusted >= c.standstill + c.resume and brake_lights is False and self._away():
+        elif self._stopped and self._resumes(trusted, brake_lights):
             self._stopped = False
         ranked = [int(a) for a in np.argsort(-np.asarray(q_values, dtype=np.float64), kind="stable")]
         if not self._stopped:
@@ -180,6 +185,18 @@ class PerceivedDistanceShield:
                     return action
         self.interventions += ranked[0] != hardest
         return hardest
+
+    def _resumes(self, trusted: float, brake_lights: bool | None) -> bool:
+        """Whether a stopped ego may drive on: the lead seen ``standstill + resume`` away and driving away,
+        its lights surely dark; or, where the image cannot tell its lights (a far lead in the wet), read
+        ``resume_unsure`` away and pulling away at ``crawl`` or faster over each of the last two periods."""
+        c = self.config
+        if brake_lights is False:
+            return trusted >= c.standstill + c.resume and self._away()
+        if brake_lights is None and trusted >= c.resume_unsure and len(self._raw) == self._keep:
+            r, t, step = self._raw, self.ticks, c.crawl * self.period
+            return r[t] - r[0] >= step and r[-1] - r[t] >= step
+        return False
 
     def _away(self) -> bool:
         """Whether the perceived distance grew over each of the last two periods: a lead driving away,

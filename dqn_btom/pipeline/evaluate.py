@@ -118,6 +118,7 @@ def set_gap_tracking(
     window: tuple[float, float] = (20.0, 40.0),
     seed: int = 0,
     handback: tuple[float, float] | None = None,
+    moving_above: float = 0.0,
 ) -> dict[str, Any]:
     """How well an ACC holds the gap it is set to, after a ``step`` change of the set gap.
 
@@ -126,7 +127,8 @@ def set_gap_tracking(
     speed), a set gap whose g - step lies below that floor starts instead at max(g - step, gap), the ego
     that many m/s faster than the lead (a driver handing back while still closing in). Each start drives
     ``duration`` s with the set gap at g. ``held`` is the mean time gap over the ``window`` (s),
-    ``error`` the mean |gap - g| there, both averaged over the starts. Gaps are read at each decision.
+    ``error`` the mean |gap - g| there, both averaged over the starts. Gaps are read at each decision,
+    and only while the ego drives faster than ``moving_above`` m/s (a stopped car has no time gap).
     """
     env_config = protocol_config(
         config,
@@ -145,7 +147,7 @@ def set_gap_tracking(
         elif handback is not None and max(goal - step, handback[0]) < goal - 1e-9:
             starts, closing = [*starts, max(goal - step, handback[0])], [0.0, handback[1]]
         drives = [
-            _hold(env, act, goal, start, lead_speed + dv, window, seed + 100 * index + k)
+            _hold(env, act, goal, (start, lead_speed + dv), window, seed + 100 * index + k, moving_above)
             for k, (start, dv) in enumerate(zip(starts, closing, strict=True))
         ]
         rows.append(
@@ -167,17 +169,25 @@ def set_gap_tracking(
 
 
 def _hold(
-    env: ACCEnv, act: Policy, goal: float, start: float, speed: float, window: tuple[float, float], seed: int
+    env: ACCEnv,
+    act: Policy,
+    goal: float,
+    start_and_speed: tuple[float, float],
+    window: tuple[float, float],
+    seed: int,
+    moving_above: float,
 ) -> tuple[float, float, bool]:
     """One drive at set gap ``goal`` from steady following at gap ``start`` and ``speed``: the mean gap
-    and the mean |gap - goal| over ``window``, and whether it collided."""
+    and the mean |gap - goal| over ``window`` while the ego drives faster than ``moving_above``, and
+    whether it collided."""
+    start, speed = start_and_speed
     obs, info = env.reset(
         seed=seed, options={"set_gap": goal, "initial_distance": start * speed, "ego_speed": speed}
     )
     gaps, collided, done = [], False, False
     while not done:
         obs, _, terminated, truncated, info = env.step(act(obs, info))
-        if window[0] - 1e-9 <= info["time"] <= window[1] + 1e-9:
+        if window[0] - 1e-9 <= info["time"] <= window[1] + 1e-9 and info["ego_speed"] > moving_above:
             gaps.append(info["gap"])
         collided |= bool(info["collision"])
         done = terminated or truncated
@@ -190,6 +200,9 @@ VALIDATION_SET_GAPS = (1.4, 2.5, 3.7, 4.8, 5.6)  # picks best.pt; none of the re
 # 0.9 s, inside the red zone, with the set gap at the 1.2 s floor (docs/notebook/learned_acc.md, "Hand-backs")
 VALIDATION_HANDBACK = (0.8, 0.0)
 SAFETY_LEADS = ("constant", "follow_leading_vehicle", "hard_braking")
+# the leads a set-gap step is also tracked behind (issue 41): a lead whose speed swings, and stop-and-go
+# traffic, where only the ego's moving time counts
+MOVING_LEADS, MOVING_ABOVE = ("sinusoidal", "stop_and_go"), 3.0
 
 
 def tracking_score(config: ACCConfig, act: Policy) -> float:
@@ -200,6 +213,19 @@ def tracking_score(config: ACCConfig, act: Policy) -> float:
     )
     collided = any(row["collision"] for row in result["rows"])
     return -min(result["mean_error"], 100.0) - 10.0 * collided  # a drive cut short has no error: 100
+
+
+def moving_lead_tracking(
+    config: ACCConfig, act: Policy, seed: int = 0, leads: Sequence[str] = MOVING_LEADS
+) -> dict[str, dict[str, Any]]:
+    """:func:`set_gap_tracking` behind each of ``leads`` (the same starts, the lead's profile from its
+    start), counting only the time the ego drives faster than ``MOVING_ABOVE``."""
+    return {
+        lead: set_gap_tracking(
+            replace(config, world=replace(config.world, lead=lead)), act, seed=seed, moving_above=MOVING_ABOVE
+        )
+        for lead in leads
+    }
 
 
 def lead_safety(

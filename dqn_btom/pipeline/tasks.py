@@ -17,6 +17,7 @@ from dqn_btom.pipeline.evaluate import (
     acc_metrics,
     acca_metrics,
     lead_safety,
+    moving_lead_tracking,
     set_gap_tracking,
     tracking_score,
 )
@@ -90,16 +91,19 @@ def _acca_charts(steps: list[dict[str, Any]], info: dict[str, Any], env: Any) ->
 def acc_driving(
     config: ACCConfig, act: Policy, episodes: int, seed: int, shielded: ShieldedACC | None = None
 ) -> dict[str, Any]:
-    """Beyond the greedy episodes: how an ACC holds stepped set gaps behind the paper's lead, and whether
-    it collides behind braking leads (the learned ACC and the control ceiling alike); for a learned ACC,
-    both again through its safety shield (``shielded``), as it drives inside the ACCA."""
+    """Beyond the greedy episodes: how an ACC holds stepped set gaps behind the paper's lead and behind
+    moving leads (``MOVING_LEADS``), and whether it collides behind braking leads (the learned ACC and
+    the control ceiling alike); for a learned ACC, all again through its safety shield (``shielded``), as
+    it drives inside the ACCA."""
     out = {
         "tracking": set_gap_tracking(config, act, seed=seed),
+        "tracking_moving": moving_lead_tracking(config, act, seed=seed),
         "lead_safety": lead_safety(config, act, episodes=episodes, seed=seed),
     }
     if shielded is not None:  # a step per check of the shield, the Q-network deciding once per period
         checked = shielded.env_config(config)
         out["tracking_shielded"] = set_gap_tracking(checked, shielded, seed=seed)
+        out["tracking_moving_shielded"] = moving_lead_tracking(checked, shielded, seed=seed)
         out["lead_safety_shielded"] = lead_safety(checked, shielded, episodes=episodes, seed=seed)
     return out
 

@@ -119,3 +119,28 @@ def test_the_brake_lights_are_read_from_their_output_and_assumed_lit_by_an_acc_w
         aux_outputs = len(ACCEnv.AUX_TARGETS) - 1
 
     assert ShieldedACC.fits(Older())
+
+
+def test_the_classical_controller_through_the_rule_drives_as_the_controller_unless_the_rule_objects():
+    from dqn_btom.controllers import DiscreteClassicalACC
+    from dqn_btom.envs.acc_policies import RuledClassicalACC
+
+    def drive(lead: str, set_gap: float) -> tuple[int, int]:
+        config = ACCConfig(world=WorldConfig(lead=lead), set_gap=set_gap, max_steps=40, time_limit=40.0)
+        env, ruled = ACCEnv(config), RuledClassicalACC(config)
+        classical = DiscreteClassicalACC(config.accelerations)
+        obs, info = env.reset(seed=0, options={"initial_distance": set_gap * 10.0, "ego_speed": 10.0})
+        kept = objected = 0
+        done = False
+        while not done:
+            wanted, action = classical.act(obs, info), ruled(obs, info)
+            kept, objected = kept + (action == wanted), objected + (action != wanted)
+            assert config.accelerations[action] <= config.accelerations[wanted]  # never gentler
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+        assert not info["collision"]
+        return kept, objected
+
+    assert drive("constant", 3.0) == (40, 0)  # a steady lead 3 s ahead: nothing to object to
+    kept, objected = drive("sinusoidal", 1.2)
+    assert objected > kept > 0  # behind a lead slowing, the 1.2 s floor is mostly unsafe by the rule

@@ -162,3 +162,23 @@ def test_a_decision_after_a_gap_in_control_starts_the_estimate_afresh(gap):
         shield.choose(RECKLESS, 30.0, 10.0, 0.0, False)
         shield.choose(RECKLESS, 22.0, 10.0, second, False)
     assert late._lead_speed == pytest.approx(10.0) and now._lead_speed == pytest.approx(2.0)
+
+
+def test_where_the_image_cannot_tell_the_lights_a_stopped_ego_drives_on_once_the_lead_clearly_pulls_away():
+    def stopped_then(readings: list[float], lights: bool | None) -> bool:
+        """Whether an ego stopped 7 m behind a stopped lead drives on after these perceived distances."""
+        shield = make_shield()
+        for k in range(3):
+            shield.choose(RECKLESS, 7.0, 0.0, float(k), False)
+        assert shield._stopped
+        for k, reading in enumerate(readings, start=3):
+            action = shield.choose(RECKLESS, reading, 0.0, float(k), lights)
+        return ACTIONS[action] > 0.0
+
+    pulling_away = [8.0, 16.0, 24.0, 32.0, 40.0, 48.0]  # a lead driving off at 8 m/s, lights too far to read
+    assert stopped_then(pulling_away, None)
+    assert stopped_then(pulling_away, False)  # seen dark, as before
+    assert not stopped_then(pulling_away, True)  # seen lit: it waits
+    assert not stopped_then(pulling_away[:4], None)  # trusted (capped as it opens) below resume_unsure
+    assert not stopped_then([8.0, 9.0, 10.5, 12.0, 13.0, 14.5], None)  # growing, but slower than crawl
+    assert not stopped_then([7.0, 30.0, 31.0, 30.5, 31.5, 30.0], None)  # read far at once, then standing

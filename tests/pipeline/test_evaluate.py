@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -6,12 +7,14 @@ from dqn_btom.controllers import DiscreteClassicalACC
 from dqn_btom.envs import ACCAEnv, ACCConfig
 from dqn_btom.envs.acca import DECREASE
 from dqn_btom.pipeline.evaluate import (
+    MOVING_LEADS,
     SAFETY_LEADS,
     TRACKING_SET_GAPS,
     acc_metrics,
     acca_metrics,
     evaluate_policy,
     lead_safety,
+    moving_lead_tracking,
     set_gap_tracking,
     tracking_score,
 )
@@ -64,6 +67,19 @@ def test_set_gap_tracking_tells_a_controller_that_holds_the_gap_from_one_that_ho
     for row in keep_speed["rows"]:  # it stays where it started, a step of 1 s away
         assert row["error"] == pytest.approx(1.0, abs=0.02)
     assert not any(r["collision"] for r in held["rows"])
+
+
+def test_behind_stop_and_go_only_the_moving_time_counts_and_a_speed_keeper_is_told_from_the_classical():
+    config, policy = classical()
+    behind = moving_lead_tracking(config, policy.act)
+    assert set(behind) == set(MOVING_LEADS)
+    stop_and_go = replace(config, world=replace(config.world, lead="stop_and_go"))
+    everything = set_gap_tracking(stop_and_go, policy.act)
+    # standing behind the stopped lead the time gap grows without bound: counted, it swamps the error
+    assert behind["stop_and_go"]["mean_error"] < 1.0 < everything["mean_error"]
+    keep_speed = moving_lead_tracking(config, lambda obs, info: config.accelerations.index(0.0))
+    assert keep_speed["sinusoidal"]["mean_error"] > behind["sinusoidal"]["mean_error"] + 0.3
+    assert not any(r["collision"] for lead in MOVING_LEADS for r in behind[lead]["rows"])
 
 
 def test_a_handback_start_closes_in_below_the_floor_and_a_too_eager_acc_overshoots_it():

@@ -313,6 +313,7 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
     write_ablations(ablations, accs, grid, results)
     ceilings = {w: _read_json(ceiling_path(root, w)) for w in grid.weathers}
     held = tracking.tracking_rows(grid, data, ceilings)
+    moving = tracking.moving_rows(grid, data, ceilings)
     lead_rows = tracking.safety_rows(grid, data, ceilings)
     tracking.figure_tracking(grid, held, results / "acc_tracking.png")
     campaign_part = safety.report(root, results)
@@ -328,13 +329,13 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
         "true-state classical controller on the same actions. Then collisions per 30 s episode behind "
         "each lead profile (set gaps drawn from [1.2, 7] s)."
     )
-    lines = ["# The learned ACC", "", intro, "", *tracking.markdown(held, lead_rows), *trace]
+    lines = ["# The learned ACC", "", intro, "", *tracking.markdown(held, moving, lead_rows), *trace]
     (results / "acc_tracking.md").write_text("\n".join(lines) + "\n")
     summary = {
         **meta,
         "targets": {
             **targets(grid, ablations, table1, data),
-            **tracking.acc_targets(held, lead_rows),
+            **tracking.acc_targets(held, moving, lead_rows),
             **campaign.targets(campaign_part),
             **wall_time_targets(meta),
         },
@@ -342,6 +343,7 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
         "ablations": ablations,
         "acc": accs,
         "acc_tracking": held,
+        "acc_tracking_moving": moving,
         "acc_lead_safety": lead_rows,
         "safety_campaign": campaign_part,
         "control_ceiling": ceilings,

@@ -37,12 +37,13 @@ from typing import Any
 from joblib import Parallel, delayed
 
 from dqn_btom.controllers import BASELINES, DiscreteClassicalACC, baseline_assistants
+from dqn_btom.envs.acc_policies import RuledClassicalACC
 from dqn_btom.envs.acca import ACCAEnv
 from dqn_btom.envs.acca_config import baseline_env_config
 from dqn_btom.pipeline import cli, launch, machine, runs
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline.cli import explained, sweep_combinations, task_overrides
-from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy
+from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy, moving_lead_tracking
 from dqn_btom.pipeline.paper import campaign
 from dqn_btom.pipeline.paper.grid import (
     ACC_RUN,
@@ -174,13 +175,17 @@ def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[st
 
 def evaluate_control_ceiling(grid: Grid, weather: str, out: Path) -> dict[str, Any]:
     """What the ACC's action set allows: the true-state ``DiscreteClassicalACC`` on the same ten actions
-    and 1 s holds, evaluated exactly as the learned ACC is (set-gap steps, braking leads)."""
+    and 1 s holds, evaluated exactly as the learned ACC is (set-gap steps, braking leads); and behind
+    moving leads what the shield's rule allows (the same controller through the rule on the truth)."""
     cfg, plan = builder.compose_plan(
         ["agent=acc", f"experiment={grid.experiment}", f"weather={weather}", *grid.overrides, *grid.acc]
     )
     config = plan.env_config
     policy = DiscreteClassicalACC(config.accelerations, period=config.decision_period)
-    record = acc_driving(config, policy.act, cfg.experiment.eval_episodes, grid.seeds[0] + SEEDS.metrics)
+    seed = grid.seeds[0] + SEEDS.metrics
+    record = acc_driving(config, policy.act, cfg.experiment.eval_episodes, seed)
+    ruled = RuledClassicalACC(config)  # the shield every ACC run is evaluated through (tasks.py)
+    record["tracking_moving_ruled"] = moving_lead_tracking(config, ruled, seed)
     runs.write_atomic(out, json.dumps(runs.finite(record), indent=2))
     return record
 

@@ -18,6 +18,10 @@ if TYPE_CHECKING:
 # where even the true-state classical controller on these actions is 0.4 s off.
 TRACKING_BOUND_NEAR, TRACKING_BOUND_FAR, FAR_FROM = 0.3, 0.45, 5.0
 DRIVER_TOLERANCE = 0.6  # s: the paper presets' tolerance, drawn as the band drivers accept
+# behind a moving lead the issue asks for no more than this times the true-state classical controller's
+# error on the same actions (issue 41): the DQN alone against the controller, the ACC through its shield
+# against the controller through the same rule (docs/results/learned_acc.md, "Moving leads")
+MOVING_FACTOR = 1.25
 
 
 def _number(value: float | None) -> float:
@@ -57,6 +61,49 @@ def tracking_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) ->
     return rows
 
 
+def _mean_error(run: dict[str, Any], key: str, lead: str) -> tuple[float, bool]:
+    """A run's mean tracking error behind ``lead`` and whether a drive collided (NaN: not measured)."""
+    measured = run.get(key, {}).get(lead)
+    if measured is None:
+        return math.nan, False
+    return _number(measured["mean_error"]), any(row["collision"] for row in measured["rows"])
+
+
+def moving_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per weather and moving lead: each seed's mean error after the set-gap steps alone and through the
+    shield, as the ACC drives in the ACCA; the classical controller's, alone and through the shield's
+    rule on the true state; the bounds each is held to."""
+    rows = []
+    for weather in grid.weathers:
+        for lead, ceiling in ceilings[weather].get("tracking_moving", {}).items():
+            runs = [data["acc"][weather][s] for s in grid.seeds]
+            deployed = [_mean_error(run, "tracking_moving_shielded", lead) for run in runs]
+            classical = _number(ceiling["mean_error"])
+            ruled = _number(
+                ceilings[weather].get("tracking_moving_ruled", {}).get(lead, {}).get("mean_error")
+            )
+            rows.append(
+                {
+                    "weather": weather,
+                    "lead": lead,
+                    "error_per_seed": [error for error, _ in deployed],
+                    "dqn_alone_error_per_seed": [_mean_error(r, "tracking_moving", lead)[0] for r in runs],
+                    "collisions": sum(collided for _, collided in deployed),
+                    "classical_error": classical,
+                    "classical_ruled_error": ruled,
+                    "bound": MOVING_FACTOR * classical,
+                    "bound_shielded": MOVING_FACTOR * ruled,
+                }
+            )
+    return rows
+
+
+def _moving_met(row: dict[str, Any]) -> bool:
+    alone = all(e <= row["bound"] for e in row["dqn_alone_error_per_seed"])  # NaN: False
+    shielded = all(e <= row["bound_shielded"] for e in row["error_per_seed"])
+    return row["collisions"] == 0 and alone and shielded
+
+
 def safety_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) -> list[dict[str, Any]]:
     """Per weather and lead profile: collisions per episode of the learned ACC as it drives inside the
     ACCA — through its safety shield where the run measured one — and of the DQN alone (each seed), and
@@ -85,10 +132,16 @@ def _met(row: dict[str, Any]) -> bool:
     return row["error"] <= row["bound"] and row["collisions"] == 0  # False for NaN too
 
 
-def acc_targets(tracking: list[dict[str, Any]], safety: list[dict[str, Any]]) -> dict[str, Any]:
+def acc_targets(
+    tracking: list[dict[str, Any]], moving: list[dict[str, Any]], safety: list[dict[str, Any]]
+) -> dict[str, Any]:
     return {
         "acc_tracking_error": {f"{r['weather']}/{r['set_gap']:g}": r["error"] for r in tracking},
         "acc_tracking_met": all(_met(r) for r in tracking),
+        "acc_tracking_moving_error_per_seed": {
+            f"{r['weather']}/{r['lead']}": r["error_per_seed"] for r in moving
+        },
+        "acc_tracking_moving_met": bool(moving) and all(_moving_met(r) for r in moving),
         "acc_lead_collision_rate_per_seed": {
             f"{r['weather']}/{r['lead']}": r["collision_rate_per_seed"] for r in safety
         },
@@ -129,8 +182,10 @@ def figure_tracking(grid: Grid, rows: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def markdown(tracking: list[dict[str, Any]], safety: list[dict[str, Any]]) -> list[str]:
-    """The two tables of ``acc_tracking.md``."""
+def markdown(
+    tracking: list[dict[str, Any]], moving: list[dict[str, Any]], safety: list[dict[str, Any]]
+) -> list[str]:
+    """The three tables of ``acc_tracking.md``."""
 
     def num(value: float) -> str:
         return f"{value:.2f}" if math.isfinite(value) else "—"
@@ -146,6 +201,28 @@ def markdown(tracking: list[dict[str, Any]], safety: list[dict[str, Any]]) -> li
             f"| {r['weather']} | {r['set_gap']:g} | {num(r['held'])} ± {num(r['held_std'])} | "
             f"{num(r['error'])} {ok} | {' / '.join(num(e) for e in r['error_per_seed'])} | "
             f"≤ {r['bound']:g} | {num(r['classical_held'])} / {num(r['classical_error'])} |"
+        )
+    lines += [
+        "",
+        "Behind moving leads, the same steps (behind `stop_and_go` only while the ego drives faster than "
+        "3 m/s): mean error, per seed. The DQN alone is held to "
+        f"{MOVING_FACTOR:g}× the classical controller's; the ACC through its shield to {MOVING_FACTOR:g}× "
+        "the classical controller's through the same rule on the true state (the rule's own price). "
+        "—: a drive collided, or never drove faster than 3 m/s in the window.",
+        "",
+        "| weather | lead | DQN alone, per seed | bound | learned ACC + shield, per seed | bound "
+        "| classical / through the rule |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in moving:
+        ok = "✓" if _moving_met(r) else "✗"
+        deployed, alone = (
+            " / ".join(num(e) for e in r[k]) for k in ("error_per_seed", "dqn_alone_error_per_seed")
+        )
+        lines.append(
+            f"| {r['weather']} | {r['lead']} | {alone} | ≤ {num(r['bound'])} | {deployed} {ok} | "
+            f"≤ {num(r['bound_shielded'])} | {num(r['classical_error'])} / "
+            f"{num(r['classical_ruled_error'])} |"
         )
     lines += [
         "",

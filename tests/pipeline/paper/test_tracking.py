@@ -5,7 +5,14 @@ import math
 import pytest
 
 from dqn_btom.pipeline.paper.grid import Grid
-from dqn_btom.pipeline.paper.tracking import acc_targets, markdown, safety_rows, tracking_bound, tracking_rows
+from dqn_btom.pipeline.paper.tracking import (
+    acc_targets,
+    markdown,
+    moving_rows,
+    safety_rows,
+    tracking_bound,
+    tracking_rows,
+)
 
 GRID = Grid("g", "quick", (0, 1), ("clear_noon",), ("aggressive",))
 GAPS = (1.2, 4.4, 6.0)
@@ -36,28 +43,28 @@ def test_tracking_is_met_when_every_set_gaps_mean_error_is_within_its_bound():
     rows = tracking_rows(GRID, data((0.2, 0.1, 0.5), (0.3, 0.2, 0.3)), CEILINGS)
     assert [r["error"] for r in rows] == pytest.approx([0.25, 0.15, 0.4])
     assert rows[0]["classical_held"] == pytest.approx(1.25) and rows[2]["bound"] == 0.45
-    assert acc_targets(rows, [])["acc_tracking_met"] is True
+    assert acc_targets(rows, [], [])["acc_tracking_met"] is True
     worse = tracking_rows(GRID, data((0.2, 0.1, 0.5), (0.5, 0.2, 0.3)), CEILINGS)  # 1.2 s: 0.35 > 0.3
-    assert acc_targets(worse, [])["acc_tracking_met"] is False
+    assert acc_targets(worse, [], [])["acc_tracking_met"] is False
 
 
 def test_a_collided_drive_fails_tracking_and_shows_as_undefined():
     rows = tracking_rows(GRID, data((None, 0.1, 0.1), (0.1, 0.1, 0.1)), CEILINGS)
     assert math.isnan(rows[0]["error"]) and rows[0]["collisions"] == 1
-    assert acc_targets(rows, [])["acc_tracking_met"] is False
-    assert "—" in markdown(rows, [])[2] and "✗" in markdown(rows, [])[2]
+    assert acc_targets(rows, [], [])["acc_tracking_met"] is False
+    assert "—" in markdown(rows, [], [])[2] and "✗" in markdown(rows, [], [])[2]
 
 
 def test_one_collision_behind_any_lead_fails_the_safety_target():
     ceilings = {"clear_noon": run((0.1, 0.1, 0.1))}
     safe = safety_rows(GRID, data((0.1,) * 3, (0.1,) * 3), ceilings)
-    assert acc_targets([], safe)["acc_no_collision_behind_any_lead"] is True
+    assert acc_targets([], [], safe)["acc_no_collision_behind_any_lead"] is True
     unsafe = safety_rows(GRID, data((0.1,) * 3, (0.1,) * 3, {"hard_braking": 0.1}), ceilings)
-    assert acc_targets([], unsafe)["acc_lead_collision_rate_per_seed"]["clear_noon/hard_braking"] == [
+    assert acc_targets([], [], unsafe)["acc_lead_collision_rate_per_seed"]["clear_noon/hard_braking"] == [
         0.1,
         0.0,
     ]
-    assert acc_targets([], unsafe)["acc_no_collision_behind_any_lead"] is False
+    assert acc_targets([], [], unsafe)["acc_no_collision_behind_any_lead"] is False
 
 
 def test_the_safety_target_reads_the_shielded_acc_and_the_table_shows_the_dqn_alone_beside_it():
@@ -66,9 +73,51 @@ def test_the_safety_target_reads_the_shielded_acc_and_the_table_shows_the_dqn_al
     for record in runs["acc"]["clear_noon"].values():
         record["lead_safety_shielded"] = {lead: {"collision_rate": 0.0} for lead in LEADS}
     rows = safety_rows(GRID, runs, ceilings)
-    targets = acc_targets([], rows)
+    targets = acc_targets([], [], rows)
     assert targets["acc_no_collision_behind_any_lead"] is True
     assert targets["acc_lead_collision_rate_per_seed_dqn_alone"]["clear_noon/hard_braking"] == [0.5, 0.0]
-    assert "| clear_noon | hard_braking | 0% / 0% | 50% / 0% | 0% |" in markdown([], rows)
+    assert "| clear_noon | hard_braking | 0% / 0% | 50% / 0% | 0% |" in markdown([], [], rows)
     runs["acc"]["clear_noon"][1]["lead_safety_shielded"]["hard_braking"]["collision_rate"] = 0.1
-    assert acc_targets([], safety_rows(GRID, runs, ceilings))["acc_no_collision_behind_any_lead"] is False
+    assert acc_targets([], [], safety_rows(GRID, runs, ceilings))["acc_no_collision_behind_any_lead"] is False
+
+
+def moving(errors: dict[str, float], collided: str = "") -> dict:
+    """A run's (or the ceiling's) tracking behind moving leads: mean error per lead."""
+    return {lead: {"mean_error": e, "rows": [{"collision": lead == collided}]} for lead, e in errors.items()}
+
+
+def test_behind_moving_leads_the_dqn_is_held_to_the_classical_and_through_its_shield_to_the_ruled_one():
+    ceilings = {
+        "clear_noon": {
+            **run((0.1,) * 3),
+            "tracking_moving": moving({"sinusoidal": 0.4}),
+            "tracking_moving_ruled": moving({"sinusoidal": 0.6}),  # the classical through the rule
+        }
+    }
+    runs = data((0.1,) * 3, (0.1,) * 3)
+    for record, shielded in zip(runs["acc"]["clear_noon"].values(), (0.55, 0.74), strict=True):
+        record["tracking_moving"] = moving({"sinusoidal": 0.3})
+        record["tracking_moving_shielded"] = moving({"sinusoidal": shielded})
+    rows = moving_rows(GRID, runs, ceilings)
+    assert rows[0]["bound"] == pytest.approx(0.5) and rows[0]["bound_shielded"] == pytest.approx(0.75)
+    assert rows[0]["error_per_seed"] == [0.55, 0.74] and rows[0]["dqn_alone_error_per_seed"] == [0.3, 0.3]
+    assert acc_targets([], rows, [])["acc_tracking_moving_met"] is True
+    row = "| clear_noon | sinusoidal | 0.30 / 0.30 | ≤ 0.50 | 0.55 / 0.74 ✓ | ≤ 0.75 | 0.40 / 0.60 |"
+    assert row in markdown([], rows, [])
+
+    def met_with(key: str, value: float, collided: str = "") -> bool:
+        changed = {**runs["acc"]["clear_noon"][1], key: moving({"sinusoidal": value}, collided)}
+        again = {"acc": {"clear_noon": {0: runs["acc"]["clear_noon"][0], 1: changed}}}
+        return acc_targets([], moving_rows(GRID, again, ceilings), [])["acc_tracking_moving_met"]
+
+    assert not met_with("tracking_moving", 0.51)  # one seed's DQN alone
+    assert not met_with("tracking_moving_shielded", 0.76)  # one seed through its shield
+    assert not met_with("tracking_moving_shielded", 0.2, "sinusoidal")  # one collision
+
+
+def test_a_run_that_did_not_track_moving_leads_fails_that_target_rather_than_passing_it():
+    ceilings = {"clear_noon": {**run((0.1,) * 3), "tracking_moving": moving({"stop_and_go": 0.5})}}
+    rows = moving_rows(GRID, data((0.1,) * 3, (0.1,) * 3), ceilings)  # runs from before the measurement
+    assert all(math.isnan(e) for e in rows[0]["error_per_seed"])
+    assert acc_targets([], rows, [])["acc_tracking_moving_met"] is False
+    assert acc_targets([], [], [])["acc_tracking_moving_met"] is False  # nothing measured is not met
