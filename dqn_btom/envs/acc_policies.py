@@ -178,7 +178,6 @@ class RuledClassicalACC:
         wanted = self.classical.act(obs, info)
         # the rule keeps the controller's action when it is safe, else the safe one nearest to it
         ranking = -np.abs(self._accelerations - self._accelerations[wanted])
-        ranking[wanted] = 1.0
         speed, time = float(obs["speed"][0]), float(info["time"])
         return self.shield.choose(ranking, info["distance"], speed, time, bool(info["lead_braking"]))
 

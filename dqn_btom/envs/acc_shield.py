@@ -193,16 +193,15 @@ class PerceivedDistanceShield:
         c = self.config
         if brake_lights is False:
             return trusted >= c.standstill + c.resume and self._away()
-        if brake_lights is None and trusted >= c.resume_unsure and len(self._raw) == self._keep:
-            r, t, step = self._raw, self.ticks, c.crawl * self.period
-            return r[t] - r[0] >= step and r[-1] - r[t] >= step
+        if brake_lights is None:
+            return trusted >= c.resume_unsure and self._away(by=c.crawl * self.period)
         return False
 
-    def _away(self) -> bool:
-        """Whether the perceived distance grew over each of the last two periods: a lead driving away,
-        not one misread far once or read at one wrong distance while both stand."""
+    def _away(self, by: float = 0.0) -> bool:
+        """Whether the perceived distance grew by more than ``by`` (m) over each of the last two periods: a
+        lead driving away, not one misread far once or read at one wrong distance while both stand."""
         r, t = self._raw, self.ticks
-        return len(r) == self._keep and r[0] < r[t] < r[-1]
+        return len(r) == self._keep and r[0] + by < r[t] and r[t] + by < r[-1]
 
     def _capped(self, perceived: float, brake_lights: bool | None) -> float:
         """The lead's position read now, no farther than it could have got: a lead speeding up from its

@@ -147,7 +147,7 @@ def set_gap_tracking(
         elif handback is not None and max(goal - step, handback[0]) < goal - 1e-9:
             starts, closing = [*starts, max(goal - step, handback[0])], [0.0, handback[1]]
         drives = [
-            _hold(env, act, goal, (start, lead_speed + dv), window, seed + 100 * index + k, moving_above)
+            _hold(env, act, goal, start, lead_speed + dv, window, seed + 100 * index + k, moving_above)
             for k, (start, dv) in enumerate(zip(starts, closing, strict=True))
         ]
         rows.append(
@@ -172,7 +172,8 @@ def _hold(
     env: ACCEnv,
     act: Policy,
     goal: float,
-    start_and_speed: tuple[float, float],
+    start: float,
+    speed: float,
     window: tuple[float, float],
     seed: int,
     moving_above: float,
@@ -180,7 +181,6 @@ def _hold(
     """One drive at set gap ``goal`` from steady following at gap ``start`` and ``speed``: the mean gap
     and the mean |gap - goal| over ``window`` while the ego drives faster than ``moving_above``, and
     whether it collided."""
-    start, speed = start_and_speed
     obs, info = env.reset(
         seed=seed, options={"set_gap": goal, "initial_distance": start * speed, "ego_speed": speed}
     )

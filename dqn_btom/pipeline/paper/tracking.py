@@ -11,6 +11,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dqn_btom.pipeline.evaluate import MOVING_ABOVE
+
 if TYPE_CHECKING:
     from dqn_btom.pipeline.paper.grid import Grid
 
@@ -205,10 +207,10 @@ def markdown(
     lines += [
         "",
         "Behind moving leads, the same steps (behind `stop_and_go` only while the ego drives faster than "
-        "3 m/s): mean error, per seed. The DQN alone is held to "
+        f"{MOVING_ABOVE:g} m/s): mean error, per seed. The DQN alone is held to "
         f"{MOVING_FACTOR:g}× the classical controller's; the ACC through its shield to {MOVING_FACTOR:g}× "
         "the classical controller's through the same rule on the true state (the rule's own price). "
-        "—: a drive collided, or never drove faster than 3 m/s in the window.",
+        f"—: a drive collided, or never drove faster than {MOVING_ABOVE:g} m/s in the window.",
         "",
         "| weather | lead | DQN alone, per seed | bound | learned ACC + shield, per seed | bound "
         "| classical / through the rule |",
