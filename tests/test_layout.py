@@ -80,8 +80,8 @@ ALLOWED = {
     "dqn": set(),  # the learner knows nothing of driving: it also learns CartPole
     "pipeline": {"world", "drivers", "controllers", "envs", "dqn"},
 }
-# the one narrow door from the envs to the learner: a trained ACC driving inside the ACCA
-LEARNER_DOOR = "dqn_btom.envs.acc_policies"
+# the narrow doors from the envs to the learner: a trained ACC inside the ACCA, its shield's perception
+LEARNER_DOORS = {"dqn_btom.envs.acc_policies", "dqn_btom.envs.shield_perception"}
 
 
 @pytest.mark.parametrize("layer", sorted(ALLOWED))
@@ -91,7 +91,7 @@ def test_each_layer_imports_only_what_lies_upstream_of_it(layer):
         if _layer(module) != layer:
             continue
         allowed = ALLOWED[layer] | {layer, "presets", ""}
-        if module == LEARNER_DOOR:
+        if module in LEARNER_DOORS:
             allowed = allowed | {"dqn"}
         bad = {m for m in imported if _layer(m) not in allowed}
         if bad:

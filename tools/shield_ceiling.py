@@ -79,13 +79,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--set-gap", type=float, default=None, help="every drive's set gap (default: drawn)")
     parser.add_argument("--steady", action="store_true", help="start every drive at its set gap")
     args = parser.parse_args(argv)
-    agent = None
+    acc = None
     print("| lead | driver | collisions | overrides / drive | gap error (s) | closest (m) |")
     print("|---|---|---|---|---|---|")
     for lead in args.leads:
         config = drive_config(args.checkpoint, lead)
-        if agent is None:
-            agent = LearnedACC(str(args.checkpoint), ACCEnv(config)).agent
+        if acc is None:
+            acc = LearnedACC(str(args.checkpoint), ACCEnv(config))
+        agent = acc.agent
         starts = draw_starts(config, load_lead_profile(lead), args.drives, 7 + zlib.crc32(lead.encode()))
         if args.set_gap is not None:
             starts = [replace(s, set_gap=args.set_gap) for s in starts]
@@ -93,7 +94,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             starts = [replace(s, gap=s.set_gap) for s in starts]
         drivers = {
             "DQN alone": Greedy(agent, config),
-            "shield, perceived": ShieldedLearnedACC(agent, config),
+            "shield, perceived": ShieldedLearnedACC.of(acc, config),  # its own perception where trained
             "shield, true state": OnTruth(agent, config),
             "classical": ClassicalOnActions(config),
         }

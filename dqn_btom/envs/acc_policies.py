@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, replace
 from typing import Any
 
@@ -12,6 +12,7 @@ from dqn_btom import presets
 from dqn_btom.controllers import ConstantTimeGapController, DiscreteClassicalACC
 from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET, ACCConfig, ACCEnv
 from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig
+from dqn_btom.envs.shield_perception import ShieldPerception
 
 
 class ContinuousClassicalACC:
@@ -75,6 +76,39 @@ def _overrides(key: str, then: Any, here: Any) -> list[str]:
 LIT_ABOVE, DARK_BELOW = 0.85, 0.25
 
 
+class PerceivingAgent:
+    """An ACC's agent as its shield sees it: the Q-values its own, the distance and brake lights the
+    shield's perception reads in the newest frame (dqn_btom/envs/shield_perception.py), written into the
+    affordances' places, so every user of ``q_and_aux`` (a lockstep batch, the campaign) reads them."""
+
+    aux_outputs = len(ACCEnv.AUX_TARGETS)
+    _UNSURE = BRAKE_LIGHT_TARGET * (LIT_ABOVE + DARK_BELOW) / 2  # reads as neither lit nor dark
+    _LIGHT_VALUES = {True: BRAKE_LIGHT_TARGET, False: 0.0, None: _UNSURE}
+
+    def __init__(self, agent: Any, perception: ShieldPerception) -> None:
+        self.agent, self.perception = agent, perception
+
+    def q_and_aux(self, obs: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        q_values, _ = self.agent.q_and_aux(obs)  # the agent's own fast path for one observation
+        return q_values, self._affordances(*self.perception.read([obs["image"]])[0])
+
+    def q_and_aux_many(
+        self, observations: Sequence[Mapping[str, Any]]
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        answers = self.agent.q_and_aux_many(observations)
+        readings = self.perception.read([obs["image"] for obs in observations])
+        return [(q, self._affordances(*seen)) for (q, _), seen in zip(answers, readings, strict=True)]
+
+    def _affordances(self, distance: float, lights: bool | None) -> np.ndarray:
+        aux = np.zeros(self.aux_outputs)
+        aux[ShieldedACC._DISTANCE] = distance / 50.0
+        aux[ShieldedACC._LIGHTS] = self._LIGHT_VALUES[lights]
+        return aux
+
+    def act(self, obs: Mapping[str, Any], eval_mode: bool = True) -> int:
+        return self.agent.act(obs, eval_mode=eval_mode)
+
+
 class ShieldedACC:
     """A trained ACC's greedy actions through :class:`PerceivedDistanceShield`, which reads the distance
     the DQN's own auxiliary head perceives in the frame (``ACCEnv.AUX_TARGETS``), never the true one.
@@ -93,7 +127,15 @@ class ShieldedACC:
         trained before the brake-light affordance has all but that one)."""
         return getattr(agent, "aux_outputs", 0) in (cls._LIGHTS, len(ACCEnv.AUX_TARGETS))
 
-    def __init__(self, agent: Any, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
+    def __init__(
+        self,
+        agent: Any,
+        config: ACCConfig,
+        shield: ShieldConfig | None = None,
+        error: Callable[[float], float] | None = None,
+    ) -> None:
+        """``error``: the measured error bound of the perception ``agent`` reads through (a
+        :class:`PerceivingAgent`'s); the shield assumes the larger of it and ``shield``'s."""
         if not self.fits(agent):
             raise ValueError(
                 "the ACC's shield reads the distance its auxiliary head perceives: this ACC has no "
@@ -104,7 +146,8 @@ class ShieldedACC:
         shield = shield or ShieldConfig()
         self.check, self.ticks = checks(config, shield)
         period = config.decision_period
-        self.shield = PerceivedDistanceShield(config.accelerations, period, shield, self.check)
+        bound = shield.error if error is None else lambda d: max(shield.error(d), error(d))
+        self.shield = PerceivedDistanceShield(config.accelerations, period, shield, self.check, bound)
         self._tick, self._held, self._time = 0, 0, None
 
     def env_config(self, config: ACCConfig) -> ACCConfig:
@@ -233,7 +276,15 @@ class LearnedACC:
                 f"acc_checkpoint {checkpoint_path} does not fit this ACC env ({first})"
             ) from None
         shield = shield or ShieldConfig()
-        self.shielded = ShieldedACC(self.agent, acc_env.config, shield) if shield.enabled else None
+        # the shield reads the perception trained in the ACC's run where there is one, else the ACC's head
+        self.perception = ShieldPerception.beside(checkpoint_path) if shield.enabled else None
+        self.sees: Any = self.agent  # what the shield reads through
+        if self.perception is not None:
+            self.perception.check_fits(acc_env.config, f"beside {checkpoint_path}")
+            self.sees = PerceivingAgent(self.agent, self.perception)
+        self.shielded = (
+            ShieldedACC(self.sees, acc_env.config, shield, self.error_bound) if shield.enabled else None
+        )
         # the ACC acts once per decision period, through its shield once per check (ShieldedACC)
         every = acc_env.config.decision_period if self.shielded is None else self.shielded.check
         self._period = round(every / acc_env.config.world.dynamics.dt)
@@ -241,9 +292,15 @@ class LearnedACC:
         self._steps, self._accel = 0, 0.0
         self._decider: Any = self.agent
 
+    @property
+    def error_bound(self) -> Callable[[float], float] | None:
+        """The measured error bound of the shield's own perception (None: it reads the ACC's head)."""
+        return None if self.perception is None else self.perception.error
+
     def decide_through(self, perception: Any) -> None:
         """Take decisions through ``perception`` — an object with the agent's ``q_and_aux`` and greedy
-        ``act``, e.g. a ``LockstepPerception`` batching many envs' decisions — not the agent alone."""
+        ``act``, e.g. a ``LockstepPerception`` batching many envs' decisions of :attr:`sees` — not the
+        agent alone."""
         self._decider = perception
         if self.shielded is not None:
             self.shielded.agent = perception

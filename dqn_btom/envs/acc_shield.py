@@ -23,7 +23,7 @@ capped there. The guarantee, its assumptions and how often they fail: docs/refer
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -120,12 +120,19 @@ class PerceivedDistanceShield:
     """Keeps, one decision ahead, room to stop behind the lead as the ACC perceives it."""
 
     def __init__(
-        self, accelerations: Sequence[float], period: float, config: ShieldConfig, check: float | None = None
+        self,
+        accelerations: Sequence[float],
+        period: float,
+        config: ShieldConfig,
+        check: float | None = None,
+        error: Callable[[float], float] | None = None,
     ) -> None:
         """``period``: the ACC's decision period, which the lead's speed is measured over; ``check``: the
-        time between the frames it is given and the hold it checks (the period by default)."""
+        time between the frames it is given and the hold it checks (the period by default); ``error``: the
+        most a perceived distance may be off, by distance (``config.error`` by default)."""
         self.accelerations = np.asarray(accelerations, dtype=np.float64)
         self.period, self.config = float(period), config
+        self.error = config.error if error is None else error
         self.check = self.period if check is None else float(check)
         self.ticks = round(self.period / self.check)  # frames per period
         self._keep = 2 * self.ticks + 1  # the frames two periods span
@@ -213,7 +220,7 @@ class PerceivedDistanceShield:
         span = back * self.check
         speeding = 0.0 if brake_lights else c.lead_accel * span**2 / 2
         farthest = self._positions[-back] + self._lead_speed * span + speeding
-        slack = 2 * c.error(farthest - self._odometry)  # the error where the lead can be, not where read
+        slack = 2 * self.error(farthest - self._odometry)  # the error where the lead can be, not where read
         return min(self._odometry + perceived, farthest + slack)
 
     def estimate(self, perceived: float, speed: float, brake_lights: bool | None) -> tuple[float, float]:
@@ -225,13 +232,13 @@ class PerceivedDistanceShield:
         self._raw = [*self._raw, perceived][-keep:]
         if self._speed is None:  # the first frame: steady following is a guess, not a measurement
             self._speed, self._positions, self._dark, self._lit = speed, [perceived], [dark], [lit]
-            self._errors = [c.error(perceived)]
+            self._errors = [self.error(perceived)]
             self._lead_speed, self._bound = speed, speed
             return max(perceived - self._errors[0], 0.0), speed
         self._odometry += (self._speed + speed) / 2 * check
         self._speed = speed
         position = self._capped(perceived, brake_lights)
-        error = c.error(position - self._odometry)
+        error = self.error(position - self._odometry)
         self._positions = [*self._positions, position][-keep:]
         self._errors, self._dark = [*self._errors, error][-keep:], [*self._dark, dark][-keep:]
         self._lit = [*self._lit, lit][-keep:]

@@ -23,6 +23,7 @@ from dqn_btom.dqn.precision import for_training
 from dqn_btom.drivers.population import load_drivers
 from dqn_btom.envs import ACCAConfig, ACCConfig
 from dqn_btom.pipeline.evaluate import SEEDS
+from dqn_btom.pipeline.perception import PerceptionConfig
 from dqn_btom.pipeline.schema import AGENTS, TASK_KEYS, settable
 from dqn_btom.pipeline.tasks import TASKS, EnvInputs, Task
 from dqn_btom.world import load_lead_profile, load_weather
@@ -38,6 +39,7 @@ class Plan:
     dqn: DQNConfig
     train: TrainConfig
     frame_every: int
+    perception: PerceptionConfig | None = None  # the ACC's: its shield's own perception
 
     @property
     def agent(self) -> str:
@@ -114,6 +116,10 @@ def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
     inputs = _env_inputs(cfg, choices)
     env_config = task.env_config(inputs)
     agent_keys = inputs.agent
+    perception = None
+    if task.name == "acc" and cfg.experiment.perception_frames:
+        exp = cfg.experiment
+        perception = PerceptionConfig(exp.perception_frames, exp.perception_frames, exp.perception_epochs)
     return Plan(
         task,
         lambda: task.make_env(env_config, agent_keys),
@@ -121,6 +127,7 @@ def build_plan(cfg: DictConfig, choices: dict[str, str]) -> Plan:
         dqn,
         train,
         cfg.experiment.frame_every,
+        perception,
     )
 
 

@@ -32,6 +32,7 @@ class EvaluationSeeds:
     metrics: int = 20_000  # k + this: a run's metrics.json, the baselines and the control ceiling
     reevaluation: int = 30_000  # k + this: dqn-btom-eval on a saved checkpoint
     calibration: int = 40_000  # k + this: the change detector's calibration on training drivers
+    perception: int = 60_000  # k + this: the shield's perception's training frames (+ 1: its test frames)
 
 
 SEEDS = EvaluationSeeds()

@@ -20,6 +20,8 @@ from typing import Any
 
 import yaml
 
+from dqn_btom.envs.shield_perception import PERCEPTION_FILE
+
 # Root keys that do not change a run's results (threads may change the last bits of a float, not the run).
 _NOT_KEYED = ("threads", "progress", "resume", "reuse", "checkpoint", "episodes")
 OUTPUTS = ("tensorboard", "checkpoints", "metrics.json", "train_summary.json", "config.yaml", "job.json")
@@ -40,9 +42,16 @@ def file_digest(path: str | Path) -> str:
 
 
 def inputs_of(resolved: dict[str, Any]) -> dict[str, str]:
-    """The files a run reads, by content: a retrained ACC makes its ACCA runs stale."""
+    """The files a run reads, by content: a retrained ACC (or its shield's perception, beside it) makes
+    its ACCA runs stale."""
     path = (resolved.get("agent") or {}).get("acc_checkpoint")
-    return {"acc_checkpoint_sha256": file_digest(path)} if path and Path(path).is_file() else {}
+    if not (path and Path(path).is_file()):
+        return {}
+    found = {"acc_checkpoint_sha256": file_digest(path)}
+    beside = Path(path).parent / PERCEPTION_FILE
+    if beside.is_file():
+        found["acc_perception_sha256"] = file_digest(beside)
+    return found
 
 
 def run_key(resolved: dict[str, Any], inputs: dict[str, str]) -> str:

@@ -16,7 +16,7 @@ distance the ACC perceives against the true one at every decision.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -97,8 +97,10 @@ class DriveRecord:
     unsafe_by_bound: int = 0  # decisions whose action the shield's rule, on the true state, calls unsafe
     perception_errors: list[float] = field(default_factory=list)  # perceived minus true distance (m)
     true_distances: list[float] = field(default_factory=list)  # the true distance at each of them (m)
+    assumed_errors: list[float] = field(default_factory=list)  # the most the shield took each to be off
     braking_frames: int = 0  # decisions at which the frame showed the lead braking
     lights_missed: int = 0  # of those, the ones the ACC did not see lit (dark or unsure)
+    lights_read_dark: int = 0  # of those, the ones read surely dark (what the shield's A3 rules out)
     lights_false: int = 0  # decisions at which it saw lights the frame did not show
     lights_unsure: int = 0  # decisions at which it could not tell
     trace: list[dict[str, float]] | None = None
@@ -123,13 +125,27 @@ class ShieldedLearnedACC:
 
     looks = True
 
-    def __init__(self, agent: Any, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
+    def __init__(
+        self,
+        agent: Any,
+        config: ACCConfig,
+        shield: ShieldConfig | None = None,
+        error: Callable[[float], float] | None = None,
+    ) -> None:
+        """``agent``: what the shield reads through (a ``LearnedACC``'s ``sees``), ``error`` the measured
+        bound of its perception (its ``error_bound``)."""
         self.agent, self.config, self.shield = agent, config, shield or ShieldConfig()
+        self.error = error
         self.period, _ = checks(config, self.shield)
         self._shields: list[ShieldedACC] = []
 
+    @classmethod
+    def of(cls, acc: Any, config: ACCConfig, shield: ShieldConfig | None = None) -> ShieldedLearnedACC:
+        """The campaign's driver of a ``LearnedACC``: what its shield reads, with that perception's bound."""
+        return cls(acc.sees, config, shield, acc.error_bound)
+
     def reset(self, count: int) -> None:
-        self._shields = [ShieldedACC(self.agent, self.config, self.shield) for _ in range(count)]
+        self._shields = [ShieldedACC(self.agent, self.config, self.shield, self.error) for _ in range(count)]
 
     def decide(
         self, envs: Sequence[ACCEnv], slots: Sequence[int], records: Sequence[DriveRecord]
@@ -142,11 +158,14 @@ class ShieldedLearnedACC:
             actions.append(shielded.decide(q_values, aux, float(obs["speed"][0]), envs[i].world.time))
             records[i].interventions += shielded.shield.interventions - before
             world, record = envs[i].world, records[i]
-            record.perception_errors.append(ShieldedACC.perceived_distance(aux) - world.distance)
+            perceived = ShieldedACC.perceived_distance(aux)
+            record.perception_errors.append(perceived - world.distance)
             record.true_distances.append(world.distance)
+            record.assumed_errors.append(shielded.shield.error(perceived))
             seen = ShieldedACC.brake_lights(aux)  # the drives render the lights as the lead brakes
             record.braking_frames += world.lead_braking
             record.lights_missed += world.lead_braking and seen is not True
+            record.lights_read_dark += world.lead_braking and seen is False
             record.lights_false += seen is True and not world.lead_braking
             record.lights_unsure += seen is None
         return actions
@@ -288,7 +307,8 @@ def _tails(errors: np.ndarray, bounds: np.ndarray | None) -> dict[str, float | i
 def summarise(records: Sequence[DriveRecord], shield: ShieldConfig | None = None) -> dict[str, Any]:
     """Per-drive records to the campaign's numbers: collisions with their bound, closest approach,
     braking, comfort, shield interventions, the perceived distance's error (tails included, and how often
-    it exceeded what ``shield`` assumes at that distance) and the brake lights the ACC missed or imagined."""
+    it exceeded what the shield assumed at that reading: the records' ``assumed_errors``, else ``shield``'s
+    at the true distance) and the brake lights the ACC missed or imagined."""
     collisions = sum(r.collided for r in records)
     ttc = np.array([r.min_ttc for r in records])
     errors = np.concatenate([np.asarray(r.perception_errors, float) for r in records]) if records else []
@@ -309,7 +329,10 @@ def summarise(records: Sequence[DriveRecord], shield: ShieldConfig | None = None
     if len(errors):
         truth = np.concatenate([np.asarray(r.true_distances, float) for r in records])
         errors = np.asarray(errors)
+        assumed = [np.asarray(r.assumed_errors, float) for r in records]
         bounds = None if shield is None else np.array([shield.error(d) for d in truth])
+        if all(len(a) == len(r.perception_errors) for a, r in zip(assumed, records, strict=True)):
+            bounds = np.concatenate(assumed)
         out["perception"] = {**_tails(errors, bounds), "by_distance": {
             f"{low:g}-{high:g} m": _tails(errors[(truth >= low) & (truth < high)],
                                           None if bounds is None else bounds[(truth >= low) & (truth < high)])
@@ -320,6 +343,7 @@ def summarise(records: Sequence[DriveRecord], shield: ShieldConfig | None = None
         out["brake_lights"] = {
             "braking_decisions": int(braking),
             "missed": int(sum(r.lights_missed for r in records)),
+            "read_dark": int(sum(r.lights_read_dark for r in records)),
             "false_alarms": int(sum(r.lights_false for r in records)),
             "unsure": int(sum(r.lights_unsure for r in records)),
             "dark_decisions": int(decisions - braking),

@@ -163,6 +163,8 @@ class ExperimentSchema:
     eval_interval: int = 0  # env steps between evaluations that may replace best.pt; 0: only at the end
     checkpoint_interval: int = 300
     frame_every: int = 10  # episodes between camera frames in TensorBoard
+    perception_frames: int = 20_000  # the ACC's shield's own perception: frames to train on (as many to
+    perception_epochs: int = 20  # test on) and epochs; 0 frames: none, the shield reads the ACC's head
 
 
 @dataclass

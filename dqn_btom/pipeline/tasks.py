@@ -5,13 +5,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 
 from dqn_btom.dqn import DQNAgent
 from dqn_btom.envs import ACCAConfig, ACCAEnv, ACCConfig, ACCEnv
-from dqn_btom.envs.acc_policies import ShieldedACC
+from dqn_btom.envs.acc_policies import PerceivingAgent, ShieldedACC
+from dqn_btom.envs.shield_perception import ShieldPerception
 from dqn_btom.pipeline.evaluate import (
     Policy,
     acc_metrics,
@@ -108,9 +110,19 @@ def acc_driving(
     return out
 
 
-def _learned_acc_driving(config: ACCConfig, agent: DQNAgent, episodes: int, seed: int) -> dict[str, Any]:
+def _learned_acc_driving(
+    config: ACCConfig, agent: DQNAgent, episodes: int, seed: int, checkpoints: Path
+) -> dict[str, Any]:
+    """:func:`acc_driving` of a trained ACC, through a shield reading the perception trained beside it
+    in ``checkpoints`` (else its own affordance head, where it has one)."""
     greedy = lambda obs, _info: agent.act(obs, eval_mode=True)  # noqa: E731
-    shielded = ShieldedACC(agent, config) if ShieldedACC.fits(agent) else None
+    perception = ShieldPerception.beside(checkpoints / "best.pt")
+    shielded = None
+    if perception is not None:
+        perception.check_fits(config, f"in {checkpoints}")
+        shielded = ShieldedACC(PerceivingAgent(agent, perception), config, error=perception.error)
+    elif ShieldedACC.fits(agent):
+        shielded = ShieldedACC(agent, config)
     return acc_driving(config, greedy, episodes, seed, shielded)
 
 
@@ -126,7 +138,8 @@ class Task:
     env_config: Callable[[EnvInputs], EnvConfig]
     make_env: Callable[[EnvConfig, Mapping[str, Any]], gym.Env]  # (env config, agent keys)
     charts: Callable[[list[dict[str, Any]], dict[str, Any], Any], dict[str, float]] = _nothing
-    evaluate_more: Callable[[Any, DQNAgent, int, int], dict[str, Any]] = _nothing  # (config, agent, ...)
+    # (config, agent, episodes, seed, the run's checkpoints folder)
+    evaluate_more: Callable[[Any, DQNAgent, int, int, Path], dict[str, Any]] = _nothing
     best_score: Callable[[Any, Policy], float] | None = None  # None: best.pt by the mean return
     camera: bool = True  # a camera frame in TensorBoard now and then
     headline: Callable[[dict[str, Any]], str] = lambda m: f"mean return {m['mean_return']:.2f}"

@@ -24,7 +24,7 @@ from torch.utils.tensorboard import SummaryWriter
 
 from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
 from dqn_btom.pipeline import config as builder
-from dqn_btom.pipeline import launch, runs
+from dqn_btom.pipeline import launch, perception, runs
 from dqn_btom.pipeline.cli import config_dirs, one_line, task_overrides, validate, with_config_dirs
 from dqn_btom.pipeline.evaluate import SEEDS, Policy, evaluate_policy
 from dqn_btom.pipeline.progress import FINISHED
@@ -117,9 +117,13 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
         score=score,
     )
     summary = trainer.run(resume=resume)
-    best = checkpoint.load(run_dir / "checkpoints" / "best.pt", required=("agent",))
+    checkpoints = run_dir / "checkpoints"
+    if plan.perception is not None:  # the shield's own, beside the weights (dqn_btom/pipeline/perception.py)
+        perception.ensure(plan.env_config, plan.perception, cfg.seed + SEEDS.perception, checkpoints)
+    best = checkpoint.load(checkpoints / "best.pt", required=("agent",))
     trainer.agent.load_policy(best["agent"])  # what the ACCA and dqn-btom-eval use
-    metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics)
+    seed = cfg.seed + SEEDS.metrics
+    metrics = _evaluate(trainer.agent, plan, cfg.experiment.eval_episodes, seed, checkpoints)
     metrics.update({"global_step": summary["global_step"], "episodes_trained": summary["episodes"]})
     runs.write_atomic(run_dir / "metrics.json", _json(metrics))
     wall = time.perf_counter() - started
@@ -141,11 +145,14 @@ def _greedy(agent: DQNAgent) -> Policy:
     return lambda obs, _info: agent.act(obs, eval_mode=True)
 
 
-def _evaluate(agent: DQNAgent, plan: builder.Plan, episodes: int, seed: int) -> dict[str, Any]:
+def _evaluate(
+    agent: DQNAgent, plan: builder.Plan, episodes: int, seed: int, checkpoints: Path
+) -> dict[str, Any]:
     """The env's greedy metrics, and what the task's evaluation adds (for the ACC: stepped set gaps
-    behind the paper's lead, braking leads)."""
+    behind the paper's lead, braking leads; through the shield reading the perception in
+    ``checkpoints``)."""
     metrics = evaluate_policy(plan.make_env(), _greedy(agent), episodes, seed)
-    metrics.update(plan.task.evaluate_more(plan.env_config, agent, episodes, seed))
+    metrics.update(plan.task.evaluate_more(plan.env_config, agent, episodes, seed, checkpoints))
     return metrics
 
 
@@ -194,7 +201,7 @@ def evaluate_checkpoint(argv: Sequence[str]) -> tuple[Path, dict[str, Any]]:
         agent = load_agent(path, plan)
     except RuntimeError:
         raise ValueError(f"checkpoint {path} does not fit the env of its run config with {named}") from None
-    metrics = _evaluate(agent, plan, cfg.episodes, cfg.seed + SEEDS.reevaluation)
+    metrics = _evaluate(agent, plan, cfg.episodes, cfg.seed + SEEDS.reevaluation, path.parent)
     metrics.update({"checkpoint": str(path), "overrides": named, "episodes": cfg.episodes})
     out = path.parent.parent / ("eval-" + "_".join([*named, f"episodes={cfg.episodes}"]).replace("/", "-"))
     out.mkdir(parents=True, exist_ok=True)

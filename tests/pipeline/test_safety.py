@@ -112,6 +112,7 @@ def test_each_physics_step_is_watched_and_the_perceived_distance_is_recorded_aga
     # and every braking frame counts as a missed brake light
     assert shielded.collided
     assert shielded.braking_frames > 0 and shielded.lights_missed == shielded.braking_frames
+    assert shielded.lights_read_dark == shielded.braking_frames  # its head reads 0: surely dark
     assert shielded.lights_false == 0
 
 
@@ -137,3 +138,15 @@ def test_a_drive_that_collided_stops_and_its_jerk_is_per_second_of_driving():
     (record,) = run_drives(config, _Unshielded(config), [start])
     assert record.collided and len(record.perception_errors) == 0
     assert math.isfinite(record.jerk) and record.jerk > 0
+
+
+def test_the_error_a_decision_is_judged_against_is_the_one_its_shield_assumed_there():
+    config = _config("constant")
+    start = DriveStart(set_gap=1.2, gap=3.0, ego_speed=8.0, start_time=0.0, seed=0)
+    loose = lambda distance: 500.0  # noqa: E731  (a perception measured to be off by up to 500 m)
+    (record,) = run_drives(config, ShieldedLearnedACC(_Accelerates(), config, error=loose), [start])
+    assert record.assumed_errors == [500.0] * len(record.perception_errors)
+    assert summarise([record])["perception"]["beyond_bound"] == 0.0
+    (strict,) = run_drives(config, ShieldedLearnedACC(_Accelerates(), config), [start])
+    assert strict.assumed_errors[0] == pytest.approx(0.3 + 0.2 * 10.0)  # the configured model at 25 m
+    assert summarise([strict])["perception"]["beyond_bound"] > 0.5  # the lead falls far behind 25 m

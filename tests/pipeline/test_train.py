@@ -14,6 +14,8 @@ from dqn_btom import presets
 from dqn_btom.dqn import checkpoint
 from dqn_btom.drivers import load_driver
 from dqn_btom.envs.acca import ACCAEnv
+from dqn_btom.envs.shield_perception import PERCEPTION_FILE, ShieldPerception
+from dqn_btom.pipeline import runs
 from dqn_btom.pipeline.cli import task_overrides
 from dqn_btom.pipeline.paper.figures import scalars
 
@@ -83,6 +85,22 @@ def test_an_acca_run_names_its_acc_and_logs_the_assistants_charts(tmp_path):
     result = json.loads(evaluated.stdout)
     assert result["episodes"] == 2 and result["overrides"] == ["weather=wet_sunset"]
     assert Path(result["out"], "metrics.json").is_file()
+
+
+def test_an_acc_run_trains_its_shields_perception_and_the_acca_drives_through_it(tmp_path):
+    run(tmp_path, "agent=acc", *QUICK)
+    checkpoints = only_run_dir(tmp_path, "acc") / "checkpoints"
+    record = ShieldPerception.load(checkpoints / PERCEPTION_FILE).record
+    assert record["trained"]["config"]["frames"] == 300  # experiment=quick's
+    metrics = json.loads((checkpoints.parent / "metrics.json").read_text())
+    assert "tracking_shielded" in metrics and "lead_safety_shielded" in metrics
+    best = checkpoints / "best.pt"
+    run(tmp_path, "agent=acca", f"agent.acc_checkpoint={best}", *QUICK)
+    inputs = yaml.safe_load((only_run_dir(tmp_path, "acca") / "config.yaml").read_text())["inputs"]
+    assert inputs["acc_perception_sha256"] == runs.file_digest(checkpoints / PERCEPTION_FILE)
+    (tmp_path / "none").mkdir()
+    run(tmp_path / "none", "agent=acc", "experiment.perception_frames=0", *QUICK)
+    assert not (only_run_dir(tmp_path / "none", "acc") / "checkpoints" / PERCEPTION_FILE).exists()
 
 
 def test_the_same_command_twice_gives_identical_metrics(tmp_path):
@@ -261,6 +279,7 @@ import os, signal, sys
 from dqn_btom import presets
 from dqn_btom.dqn import checkpoint
 from dqn_btom.envs.acca import ACCAEnv
+from dqn_btom.envs.shield_perception import PERCEPTION_FILE, ShieldPerception
 save = checkpoint.save
 def save_then_die(path, payload):
     save(path, payload)

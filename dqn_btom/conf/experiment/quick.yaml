@@ -10,6 +10,8 @@ experiment:
   buffer_size: 500
   eval_episodes: 2
   checkpoint_interval: 6
+  perception_frames: 300   # the ACC shield's perception: a smoke test of it
+  perception_epochs: 1
 camera_size: [36, 64]
 backbone:
   width: 8

@@ -29,8 +29,9 @@ def drive(best: Path, shielded: bool, seed: int = 0) -> dict[str, list[float]]:
         time_limit=DURATION,
         max_steps=round(DURATION / trained.decision_period),
     )
-    agent = LearnedACC(str(best), ACCEnv(config)).agent
-    shield = ShieldedACC(agent, config) if shielded else None
+    acc = LearnedACC(str(best), ACCEnv(config))
+    agent = acc.sees  # the perceived distance is the one the shield reads
+    shield = ShieldedACC(agent, config, error=acc.error_bound) if shielded else None
     env = ACCEnv(config if shield is None else shield.env_config(config))  # shielded: a step per check
     obs, info = env.reset(seed=seed)
     trace: dict[str, list[float]] = {k: [] for k in ("time", "distance", "perceived", "ego", "lead")}

@@ -5,7 +5,8 @@ Every lead preset in ``dqn_btom/conf/lead/`` (and a user's own ``DIR/lead/*.yaml
 of the grid: the learned ACC through its shield, as it drives inside the ACCA, and the true-state
 classical controller on the same actions, from the same starts (:mod:`dqn_btom.pipeline.safety`). The
 drives per lead and weather are shared among the seeds. Its record, ``safety/campaign.json`` under the
-grid's runs, is keyed by the ACCs' checkpoints, the leads' contents, the drives and the shield."""
+grid's runs, is keyed by the ACCs' checkpoints (and their shields' perceptions), the leads' contents,
+the drives and the shield."""
 
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from dqn_btom.dqn.threads import use_threads
 from dqn_btom.envs import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import LearnedACC
 from dqn_btom.envs.acc_shield import ShieldConfig
+from dqn_btom.envs.shield_perception import PERCEPTION_FILE, ShieldPerception
 from dqn_btom.pipeline import launch, machine, runs
 from dqn_btom.pipeline.evaluate import protocol_config
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir
@@ -83,15 +85,15 @@ def campaign_cell(
     the same starts: it reads the true state, so one weather's drives stand for every weather's."""
     use_threads(threads)
     out: dict[str, Any] = {}
-    agent = None
+    acc = None
     for name, spec in plan.leads.items():
         config = drive_config(best, spec)
-        if agent is None:
-            agent = LearnedACC(str(best), ACCEnv(config)).agent
+        if acc is None:
+            acc = LearnedACC(str(best), ACCEnv(config), shield=plan.shield)
         # each seed's share drives its own traffic, not the same starts three times
         seed_of = SEED_OFFSET + zlib.crc32(name.encode()) + seed
         starts = draw_starts(config, load_lead_profile(spec), drives, seed_of)
-        out[name] = {"learned": run_drives(config, ShieldedLearnedACC(agent, config, plan.shield), starts)}
+        out[name] = {"learned": run_drives(config, ShieldedLearnedACC.of(acc, config, plan.shield), starts)}
         if classical:
             out[name]["classical"] = run_drives(config, ClassicalOnActions(config, plan.shield), starts)
     return out
@@ -119,8 +121,8 @@ def _closest(grid: Grid, plan: Campaign, bests: dict, by_cell: dict, weather: st
     ]
     seed, lead, worst = min(found, key=lambda f: (not f[2].collided, f[2].min_ttc, f[2].min_distance))
     config = drive_config(bests[(weather, seed)], plan.leads[lead])
-    agent = LearnedACC(str(bests[(weather, seed)]), ACCEnv(config)).agent
-    (again,) = run_drives(config, ShieldedLearnedACC(agent, config, plan.shield), [worst.start], trace=True)
+    acc = LearnedACC(str(bests[(weather, seed)]), ACCEnv(config), shield=plan.shield)
+    (again,) = run_drives(config, ShieldedLearnedACC.of(acc, config, plan.shield), [worst.start], trace=True)
     return {"lead": lead, "seed": seed, "trace": again.trace or []}
 
 
@@ -153,7 +155,20 @@ def campaign(grid: Grid, root: Path, plan: Campaign) -> dict[str, Any]:
         learned = [r for s in grid.seeds for lead in plan.leads for r in by_cell[(w, s)][lead]["learned"]]
         found = summarise(learned, plan.shield)
         perception[w] = {**found["perception"], "brake_lights": found.get("brake_lights")}
-    return {"cells": table, "perception": perception, "closest": closest, "shield": asdict(plan.shield)}
+    return {"cells": table, "perception": perception, "stated": stated(bests), "closest": closest,
+            "shield": asdict(plan.shield)}  # fmt: skip
+
+
+def stated(bests: dict[tuple[str, int], Path]) -> dict[str, Any]:
+    """Per weather and seed, what its shield's own perception was measured to read (its error bound,
+    brake-light threshold and tails on unseen frames); nothing for an ACC whose shield reads its head."""
+    out = {}
+    for (weather, seed), best in bests.items():
+        found = ShieldPerception.beside(best)
+        if found is not None:
+            keep = ("error", "dark_below", "by_true_distance", "trained")
+            out[f"{weather}/{seed}"] = {k: found.record[k] for k in keep if k in found.record}
+    return out
 
 
 def campaign_path(root: Path) -> Path:
@@ -164,7 +179,11 @@ def campaign_key(grid: Grid, root: Path, plan: Campaign) -> str:
     """What the campaign drove: every ACC's checkpoint by content, the leads by content, the drives and
     the shield."""
     leads_ = {name: presets.load_mapping("lead", spec) for name, spec in plan.leads.items()}
-    inputs = {f"{w}/{s}": runs.file_digest(best) for (w, s), best in learned_accs(grid, root).items()}
+    inputs = {}
+    for (w, s), best in learned_accs(grid, root).items():
+        inputs[f"{w}/{s}"] = runs.file_digest(best)
+        if (best.parent / PERCEPTION_FILE).is_file():  # what the shield reads
+            inputs[f"{w}/{s}/perception"] = runs.file_digest(best.parent / PERCEPTION_FILE)
     protocol = {
         "duration": DURATION,
         "floor_share": FLOOR_SHARE,

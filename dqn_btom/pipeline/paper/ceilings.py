@@ -18,12 +18,11 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-import torch
 
 from dqn_btom.controllers import DiscreteClassicalACC
-from dqn_btom.dqn import NetworkConfig, QNetwork
+from dqn_btom.dqn import NetworkConfig
+from dqn_btom.dqn.probe import ImageProbe, ProbeTraining
 from dqn_btom.dqn.threads import use_threads
 from dqn_btom.envs import ACCConfig
 from dqn_btom.pipeline import cli
@@ -61,24 +60,14 @@ def perception_probe(
     camera: CameraConfig | None = None,
 ) -> dict[str, Any]:
     """Train the backbone + one output on log gap; median absolute gap error (s) on unseen frames."""
-    torch.manual_seed(seed)
     images, gaps = render_dataset(weather, frames, seed, camera=camera)
     test_images, test_gaps = render_dataset(weather, max(frames // 6, 200), seed + 1, camera=camera)
-    space = gym.spaces.Dict({"image": gym.spaces.Box(0, 255, images.shape[1:], np.uint8)})
-    net = QNetwork(space, 1, network or NetworkConfig())
-    optimizer = torch.optim.Adam(net.parameters(), lr=learning_rate)
-    targets = torch.from_numpy(np.log(gaps).astype(np.float32))
-    rng = np.random.default_rng(seed)
+    probe = ImageProbe(images.shape[1:], regressed=1, network=network, seed=seed)
+    # one learning rate throughout (late_factor 1), as the probe has always been fitted
+    training = ProbeTraining(epochs, batch_size, learning_rate, late_factor=1.0)
     started = time.perf_counter()
-    for _ in range(epochs):
-        for batch in np.array_split(rng.permutation(frames), max(frames // batch_size, 1)):
-            prediction = net({"image": torch.from_numpy(images[batch])}).squeeze(1)
-            loss = torch.nn.functional.mse_loss(prediction, targets[batch])
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-    with torch.inference_mode():
-        predicted = np.exp(net({"image": torch.from_numpy(test_images)}).squeeze(1).numpy())
+    probe.fit(images, np.log(gaps)[:, None], training=training, seed=seed)
+    predicted = np.exp(probe.predict(test_images)[0][:, 0])
     errors = np.abs(predicted - test_gaps)
     near, far = test_gaps < 4.5, test_gaps >= 4.5
     return {

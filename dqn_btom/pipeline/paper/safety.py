@@ -50,11 +50,12 @@ def markdown(result: dict[str, Any]) -> list[str]:
             f"{c['collisions']} | {_num(c['min_distance'])} | {c.get('unsafe_by_bound_per_drive', 0):.2f} | "
             f"{'yes' if target_met(row) else '**no**'} |"
         )
+    lines += _stated(result.get("stated") or {})
     lines += [
         "",
-        "The distance the learned ACC perceives against the true one, at every decision of every lead and "
+        "The distance the shield read against the true one, at every decision of every lead and "
         "seed, by true distance (m; over: perceived minus true, read farther than it is, the side a shield "
-        "must bound; under: read nearer):",
+        "must bound; under: read nearer; beyond: farther off than the shield assumed at that reading):",
         "",
         "| weather | true distance | decisions | abs p50 | abs p95 | abs p99 | over p99 | over max | "
         "under max | beyond what the shield assumes there |",
@@ -73,15 +74,39 @@ def markdown(result: dict[str, Any]) -> list[str]:
     if lights:
         lines += [
             "",
-            "The lead's brake lights as the ACC's affordance head reads them, at every decision:",
+            "The lead's brake lights as the shield read them, at every decision:",
             "",
-            "| weather | decisions behind a braking lead | not seen lit | behind a lead not braking | "
-            "seen lit | could not tell (any lead) |",
-            "|---|---|---|---|---|---|",
+            "| weather | decisions behind a braking lead | not seen lit | of those read dark | "
+            "behind a lead not braking | seen lit | could not tell (any lead) |",
+            "|---|---|---|---|---|---|---|",
         ]
         for weather, b in lights.items():
-            lines.append(f"| {weather} | {b['braking_decisions']} | {b['missed']} | {b['dark_decisions']} | "
-                         f"{b['false_alarms']} | {b.get('unsure', 0)} |")  # fmt: skip
+            dark = b.get("read_dark", "—")
+            lines.append(f"| {weather} | {b['braking_decisions']} | {b['missed']} | {dark} | "
+                         f"{b['dark_decisions']} | {b['false_alarms']} | {b.get('unsure', 0)} |")  # fmt: skip
+    return lines
+
+
+def _stated(stated: dict[str, Any]) -> list[str]:
+    """The table of what each shield assumes: its perception's error bound (m) at each knot and the
+    probability below which it reads the lights dark, as measured on unseen frames."""
+    if not stated:
+        return []
+    knots = next(iter(stated.values()))["error"]["knots"]
+    lines = [
+        "",
+        "What each shield assumes: its own perception's error bound (m, by perceived distance) and the "
+        "probability below which it reads the lights surely dark, each measured on "
+        f"{next(iter(stated.values()))['trained']['config']['test_frames']:,} rendered frames it never "
+        "saw (docs/reference/shield.md):",
+        "",
+        "| weather / seed | " + " | ".join(f"{k:g} m" for k in knots) + " | growth (m/m) | dark below |",
+        "|---|" + "---|" * (len(knots) + 2),
+    ]
+    for key, s in stated.items():
+        e = s["error"]
+        bounds = " | ".join(f"{b:.2f}" for b in e["bounds"])
+        lines.append(f"| {key} | {bounds} | {e['growth']:.2f} | {s['dark_below']:.3f} |")
     return lines
 
 
@@ -96,7 +121,7 @@ def figure(closest: dict[str, Any], path: Path) -> None:
         t = {k: [row[k] for row in found["trace"]] for k in found["trace"][0]}
         top, bottom = axes[0][column], axes[1][column]
         top.plot(t["time"], t["distance"], color="C0", label="distance")
-        top.plot(t["time"], t["perceived"], ":", color="C0", label="perceived by the ACC")
+        top.plot(t["time"], t["perceived"], ":", color="C0", label="as the shield read it")
         bottom.plot(t["time"], t["ego"], color="C0", label="ego speed")
         bottom.plot(t["time"], t["lead"], color="0.4", linewidth=0.8, label="lead speed")
         top.set(ylabel="distance (m)", ylim=(0, None),

@@ -96,7 +96,7 @@ def drive_many(envs: Sequence[ACCAEnv], act: Policy, drives: Sequence[Drive]) ->
         return [drive(envs[0], act, d.driver, d.episodes, d.seed, d.change) for d in drives]
     if len(envs) < len(drives):
         raise ValueError(f"drive_many: {len(drives)} drives side by side need as many envs, got {len(envs)}")
-    lockstep = LockstepPerception(envs[0].acc.agent)
+    lockstep = LockstepPerception(envs[0].acc.sees)
     for env in envs:
         env.acc.decide_through(lockstep)
     jobs = [

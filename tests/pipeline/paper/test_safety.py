@@ -2,7 +2,9 @@
 
 import pytest
 
+from dqn_btom.envs.shield_perception import PERCEPTION_FILE
 from dqn_btom.pipeline.paper import campaign, safety
+from dqn_btom.pipeline.paper.grid import Grid, acc_dir
 from dqn_btom.pipeline.safety import upper_bound
 
 
@@ -41,3 +43,30 @@ def test_bad_input_is_refused_in_one_line_before_anything_is_written(tmp_path, c
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and message in err and len(err.strip().splitlines()) == 1
     assert not results.exists() and not (tmp_path / "runs").exists()
+
+
+def test_the_page_states_the_bound_each_shield_assumed():
+    error = {"knots": [0.0, 3.0], "bounds": [0.25, 1.5], "growth": 0.5}
+    trained = {"config": {"test_frames": 20000}}
+    stated = {"wet_sunset/1": {"error": error, "dark_below": 0.03, "trained": trained}}
+    lines = safety._stated(stated)
+    assert "| weather / seed | 0 m | 3 m | growth (m/m) | dark below |" in lines
+    assert "| wet_sunset/1 | 0.25 | 1.50 | 0.50 | 0.030 |" in lines
+    assert any("20,000 rendered frames it never saw" in line for line in lines)
+    assert safety._stated({}) == []
+
+
+def test_a_new_perception_beside_an_acc_makes_the_campaign_stale(tmp_path):
+    grid = Grid.load("grids/quick.yaml")
+    for weather in grid.weathers:
+        for seed in grid.seeds:
+            folder = acc_dir(tmp_path, weather, seed) / "checkpoints"
+            folder.mkdir(parents=True)
+            (folder / "best.pt").write_bytes(b"weights")
+    plan = campaign.Campaign({"constant": "constant"}, 8)
+    before = campaign.campaign_key(grid, tmp_path, plan)
+    beside = acc_dir(tmp_path, grid.weathers[0], grid.seeds[0]) / "checkpoints" / PERCEPTION_FILE
+    beside.write_bytes(b"one perception")
+    first = campaign.campaign_key(grid, tmp_path, plan)
+    beside.write_bytes(b"another")
+    assert len({before, first, campaign.campaign_key(grid, tmp_path, plan)}) == 3

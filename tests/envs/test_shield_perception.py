@@ -1,0 +1,104 @@
+"""The shield's own perception as the shield reads it: its error bound, its three readings of the
+lights, the checks that it was measured for this camera and weather, and its checkpoint."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from dqn_btom.dqn import NetworkConfig, checkpoint
+from dqn_btom.dqn.probe import ImageProbe
+from dqn_btom.envs import ACCConfig, ACCEnv
+from dqn_btom.envs.acc_policies import PerceivingAgent, ShieldedACC
+from dqn_btom.envs.shield_perception import LIT_PROBABILITY, ErrorBound, ShieldPerception
+from dqn_btom.world import CameraConfig, WorldConfig
+
+CONFIG = ACCConfig(world=WorldConfig(camera=CameraConfig(height=16, width=32)), set_gap_range=(1.2, 3.0))
+RECORD = {"error": {"knots": [0.0, 10.0, 30.0], "bounds": [0.2, 1.0, 3.0], "growth": 0.5}, "dark_below": 0.02}
+
+
+def _perception(config: ACCConfig = CONFIG) -> ShieldPerception:
+    probe = ImageProbe((16, 32, 3), regressed=1, labels=1, network=NetworkConfig(width=8))
+    return ShieldPerception(probe, ShieldPerception.payload(probe, config, RECORD)["perception"])
+
+
+def test_the_error_bound_is_linear_between_its_knots_and_grows_beyond_the_last():
+    bound = ErrorBound((0.0, 10.0, 30.0), (0.2, 1.0, 3.0), 0.5)
+    assert bound(0.0) == pytest.approx(0.2)
+    assert bound(5.0) == pytest.approx(0.6)
+    assert bound(20.0) == pytest.approx(2.0)
+    assert bound(40.0) == pytest.approx(3.0 + 0.5 * 10)
+
+
+def test_the_lights_read_lit_above_the_threshold_dark_below_the_measured_one_and_unsure_between(monkeypatch):
+    perception = _perception()
+    readings = np.array([[np.log(8.0)], [np.log(20.0)], [np.log(40.0)]])
+    probabilities = np.array([[LIT_PROBABILITY + 0.01], [0.01], [0.5]])
+    monkeypatch.setattr(perception.probe, "predict", lambda frames: (readings, probabilities))
+    frames = np.zeros((3, 16, 32, 6), np.uint8)  # two stacked frames: the newest three channels are read
+    seen = perception.read(frames)
+    assert [d for d, _ in seen] == pytest.approx([8.0, 20.0, 40.0])
+    assert [lights for _, lights in seen] == [True, False, None]
+
+
+def test_beyond_the_farthest_lead_it_was_measured_on_the_lights_read_unsure(monkeypatch):
+    probe = ImageProbe((16, 32, 3), regressed=1, labels=1, network=NetworkConfig(width=8))
+    record = {**RECORD, "trained": {"config": {"farthest": 30.0}}}
+    perception = ShieldPerception(probe, ShieldPerception.payload(probe, CONFIG, record)["perception"])
+    # the bound at 28 m is 2.8 m: a lead read there may lie beyond 30 m (at 26 m, 2.6 m: it may not)
+    readings, dark = np.log([[26.0], [28.0], [31.0]]), np.full((3, 1), 0.001)
+    monkeypatch.setattr(perception.probe, "predict", lambda frames: (readings, dark))
+    seen = perception.read(np.zeros((3, 16, 32, 3), np.uint8))
+    assert [lights for _, lights in seen] == [False, None, None]
+
+
+def test_the_shield_reads_the_perception_not_the_acc_head_and_assumes_the_larger_error(monkeypatch):
+    class Head:  # an ACC whose own head reads the lead 1 m away and lit
+        aux_outputs = len(ACCEnv.AUX_TARGETS)
+
+        def q_and_aux(self, obs):
+            return np.arange(len(CONFIG.accelerations), dtype=float), np.full(self.aux_outputs, 0.02)
+
+        def q_and_aux_many(self, observations):
+            return [self.q_and_aux(o) for o in observations]
+
+    perception = _perception()
+    monkeypatch.setattr(perception, "read", lambda images: [(25.0, False)] * len(images))
+    sees = PerceivingAgent(Head(), perception)
+    q_values, aux = sees.q_and_aux({"image": np.zeros((16, 32, 3), np.uint8)})
+    np.testing.assert_array_equal(q_values, np.arange(len(CONFIG.accelerations)))
+    assert ShieldedACC.perceived_distance(aux) == pytest.approx(25.0)
+    assert ShieldedACC.brake_lights(aux) is False
+    shielded = ShieldedACC(sees, CONFIG, error=perception.error)
+    assert shielded.shield.error(20.0) == pytest.approx(2.0)  # the measured bound, larger than 0.3 + 1.0
+    assert shielded.shield.error(1.0) == pytest.approx(0.3)  # the configured one, larger than 0.28
+
+
+def test_a_perception_measured_for_another_camera_or_weather_is_refused_in_one_line():
+    perception = _perception()
+    perception.check_fits(CONFIG, "here")
+    other_camera = replace(CONFIG, world=replace(CONFIG.world, camera=CameraConfig(height=16, width=40)))
+    with pytest.raises(ValueError, match="another camera"):
+        perception.check_fits(other_camera, "here")
+    wet = replace(CONFIG, world=replace(CONFIG.world, weather="wet_sunset"))
+    with pytest.raises(ValueError, match="measured in weather 'clear_noon', this env's is 'wet_sunset'"):
+        perception.check_fits(wet, "here")
+
+
+def test_a_perception_checkpoint_comes_back_whole_and_one_of_another_kind_is_refused(tmp_path):
+    perception = _perception()
+    path = tmp_path / "perception.pt"
+    checkpoint.save(path, ShieldPerception.payload(perception.probe, CONFIG, RECORD))
+    again = ShieldPerception.load(path)
+    frames = np.random.default_rng(0).integers(0, 255, (4, 16, 32, 3), dtype=np.uint8)
+    assert again.read(frames) == perception.read(frames)
+    assert again.error(12.0) == perception.error(12.0)
+    assert ShieldPerception.beside(tmp_path / "best.pt") is not None
+    assert ShieldPerception.beside(tmp_path / "elsewhere" / "best.pt") is None
+    checkpoint.save(tmp_path / "agent.pt", {"agent": {}})
+    with pytest.raises(ValueError, match="lacks perception"):
+        ShieldPerception.load(tmp_path / "agent.pt")
+    torch.save({"not": "ours"}, tmp_path / "foreign.pt")
+    with pytest.raises(ValueError, match="not a dqn_btom checkpoint"):
+        ShieldPerception.load(tmp_path / "foreign.pt")
