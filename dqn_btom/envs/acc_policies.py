@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -107,6 +108,19 @@ class PerceivingAgent:
 
     def act(self, obs: Mapping[str, Any], eval_mode: bool = True) -> int:
         return self.agent.act(obs, eval_mode=eval_mode)
+
+
+def perceiving(
+    agent: Any, checkpoint_path: str | Path, config: ACCConfig
+) -> tuple[Any, ShieldPerception | None]:
+    """What a shield on ``agent`` (the ACC of ``checkpoint_path``) reads through: a
+    :class:`PerceivingAgent` on the perception trained in its run, checked against ``config``, or the
+    agent itself (its affordance head) where the run has none; and that perception."""
+    perception = ShieldPerception.beside(checkpoint_path)
+    if perception is None:
+        return agent, None
+    perception.check_fits(config, f"beside {checkpoint_path}")
+    return PerceivingAgent(agent, perception), perception
 
 
 class ShieldedACC:
@@ -277,11 +291,9 @@ class LearnedACC:
             ) from None
         shield = shield or ShieldConfig()
         # the shield reads the perception trained in the ACC's run where there is one, else the ACC's head
-        self.perception = ShieldPerception.beside(checkpoint_path) if shield.enabled else None
-        self.sees: Any = self.agent  # what the shield reads through
-        if self.perception is not None:
-            self.perception.check_fits(acc_env.config, f"beside {checkpoint_path}")
-            self.sees = PerceivingAgent(self.agent, self.perception)
+        self.sees, self.perception = self.agent, None  # what the shield reads through
+        if shield.enabled:
+            self.sees, self.perception = perceiving(self.agent, checkpoint_path, acc_env.config)
         self.shielded = (
             ShieldedACC(self.sees, acc_env.config, shield, self.error_bound) if shield.enabled else None
         )

@@ -12,8 +12,7 @@ import gymnasium as gym
 
 from dqn_btom.dqn import DQNAgent
 from dqn_btom.envs import ACCAConfig, ACCAEnv, ACCConfig, ACCEnv
-from dqn_btom.envs.acc_policies import PerceivingAgent, ShieldedACC
-from dqn_btom.envs.shield_perception import ShieldPerception
+from dqn_btom.envs.acc_policies import ShieldedACC, perceiving
 from dqn_btom.pipeline.evaluate import (
     Policy,
     acc_metrics,
@@ -116,13 +115,10 @@ def _learned_acc_driving(
     """:func:`acc_driving` of a trained ACC, through a shield reading the perception trained beside it
     in ``checkpoints`` (else its own affordance head, where it has one)."""
     greedy = lambda obs, _info: agent.act(obs, eval_mode=True)  # noqa: E731
-    perception = ShieldPerception.beside(checkpoints / "best.pt")
+    sees, perception = perceiving(agent, checkpoints / "best.pt", config)
     shielded = None
-    if perception is not None:
-        perception.check_fits(config, f"in {checkpoints}")
-        shielded = ShieldedACC(PerceivingAgent(agent, perception), config, error=perception.error)
-    elif ShieldedACC.fits(agent):
-        shielded = ShieldedACC(agent, config)
+    if ShieldedACC.fits(sees):
+        shielded = ShieldedACC(sees, config, error=None if perception is None else perception.error)
     return acc_driving(config, greedy, episodes, seed, shielded)
 
 
