@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed-stamp
 LAUNCH  = $(if $(LAUNCHER),--launcher $(LAUNCHER)) $(if $(LAUNCHER_SET),--launcher-set $(LAUNCHER_SET)) \
           $(if $(JOBS),--jobs $(JOBS))
 
-.PHONY: venv lock test test-fast lint format bench tensorboard mutation reproduce reproduce-quick reproduce-population safety clean
+.PHONY: venv lock test test-fast lint format bench tensorboard mutation reproduce reproduce-quick reproduce-population safety drive clean
 
 venv: $(STAMP)
 
@@ -59,6 +59,11 @@ reproduce: $(STAMP)
 # DRIVES per lead and weather (default 1000), into results/safety.md (run make reproduce first).
 safety: $(STAMP)
 	$(VENV)/bin/dqn-btom-safety --grid grids/paper.yaml --results results $(if $(DRIVES),--drives $(DRIVES))
+
+# A person drives in the browser while the assistant learns their gap (docs/guide/drive.md): open the
+# URL it prints. Any dqn-btom-drive override: make drive ARGS="weather=wet_sunset drive.minutes=5"
+drive: $(STAMP)
+	$(VENV)/bin/dqn-btom-drive $(ARGS)
 
 # One assistant for every driver (grids/population.yaml, issue 13): not part of the paper grid.
 reproduce-population: $(STAMP)

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from dqn_btom import bench, render
+from dqn_btom.drive import cli as drive
 from dqn_btom.pipeline import train
 from dqn_btom.pipeline.paper import reproduce, safety
 from dqn_btom.pipeline.population import detector_calibration, drift_calibration
@@ -84,6 +85,27 @@ CASES = [
     (render.main, ["--set-gap", "-1"], "--set-gap must be a finite number > 0, got -1.0"),
     (render.main, ["--weather", "monsoon"], "unknown weather 'monsoon'"),
     (render.main, ["--lead", "bad.yaml"], "lead preset bad.yaml is not valid YAML"),
+    # dqn-btom-drive (validated whole before a port is bound or a session folder written)
+    (drive.main, ["drive.speed=nan"], "drive.speed: expected a finite number, got nan"),
+    (drive.main, ["drive.minutes=-1"], "drive.minutes, drive.speed and drive.fps must be positive"),
+    (drive.main, ["drive.port=70000"], "drive.port must lie in [0, 65535], got 70000"),
+    (drive.main, ["drive.assistnt=dqn"], "unknown key drive.assistnt; did you mean drive.assistant?"),
+    (
+        drive.main,
+        ["drive.assistant=oracle"],
+        "drive.assistant must be one of belief_greedy, fixed, dqn, got 'oracle'",
+    ),
+    (
+        drive.main,
+        ["drive.assistant=dqn", "drive.checkpoint=nowhere.pt"],
+        "drive.checkpoint nowhere.pt not found",
+    ),
+    (drive.main, ["drive.checkpoint=bad.yaml"], "drive.checkpoint=PATH goes with drive.assistant=dqn"),
+    (drive.main, ["weather=monsoon"], "Could not find 'weather/monsoon'"),
+    (drive.main, ["agent=acc"], "dqn-btom-drive drives the assistant (agent=acca), not agent=acc"),
+    (drive.main, ["agent.env.set_to=truth"], "needs the driver's true preference"),
+    (drive.main, ["drive.brake=2"], "person: brake must be < 0"),
+    (drive.main, ["--report", "nowhere"], "nowhere holds no session.jsonl"),
     # dqn-btom-bench
     (bench.main, ["--seconds", "nan"], "--seconds must be a finite number > 0, got nan"),
     (bench.main, ["--seconds=-inf"], "--seconds must be a finite number > 0, got -inf"),

@@ -1,4 +1,5 @@
-"""The package's layout is its data flow: world -> drivers -> envs -> dqn -> pipeline, no import cycles.
+"""The package's layout is its data flow: world -> drivers -> envs -> dqn -> pipeline -> drive, no import
+cycles.
 
 Imports are read from the source (every ``import`` statement, also those inside functions), so a lazy
 import that closes a cycle is caught as well.
@@ -74,11 +75,12 @@ def _layer(module: str) -> str:
 # what each layer may import besides itself and the leaf helpers (presets)
 ALLOWED = {
     "world": set(),
-    "drivers": {"world"},
+    "drivers": {"world", "controllers"},  # a driver closing in on a gap by hand is a controller
     "controllers": set(),
     "envs": {"world", "drivers", "controllers"},
     "dqn": set(),  # the learner knows nothing of driving: it also learns CartPole
     "pipeline": {"world", "drivers", "controllers", "envs", "dqn"},
+    "drive": {"world", "drivers", "controllers", "envs", "dqn", "pipeline"},  # a person at the wheel
 }
 # the narrow doors from the envs to the learner: a trained ACC inside the ACCA, its shield's perception
 LEARNER_DOORS = {"dqn_btom.envs.acc_policies", "dqn_btom.envs.shield_perception"}

@@ -85,8 +85,9 @@ def test_require_finite_names_the_first_field_holding_nan_or_inf_and_ignores_oth
         presets.require_finite(WithMapping({"wet": math.nan}), "example")
 
 
-# a physics step's record; the package's own seed offsets; a grid's launch (launch.plan checks its numbers)
-NOT_CONFIGS = {"Tick", "EvaluationSeeds", "Launch"}
+# a physics step's record; the package's own seed offsets; a grid's launch (launch.plan checks its numbers);
+# the drive's Hydra schema (a mirror, as pipeline/schema.py's below: DriveConfig refuses the values)
+NOT_CONFIGS = {"Tick", "EvaluationSeeds", "Launch", "DriveRootSchema"}
 # the Hydra schema mirrors the configs for OmegaConf's type checks; the builder refuses non-finite values
 # (tests/pipeline/test_schema.py), the schema's dataclasses are never built with user values
 NOT_MODULES = {"dqn_btom.pipeline.schema"}

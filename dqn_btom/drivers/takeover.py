@@ -8,19 +8,22 @@ A driver who has not found it after ``max_intervention`` seconds gives up, revea
 observer (the ADAS's inverse planner, eq. 1) sees every check and every release.
 
 It knows nothing of the ACC or of rewards: the env asks :meth:`Takeover.tick` once per physics step
-and lets whoever is in control drive.
+and lets whoever is in control drive. :class:`AtTheWheel` is what the env asks of any driver: this
+simulated one, or a person's live inputs (dqn_btom/drivers/person.py), through the same observer.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
+from dqn_btom.controllers import ConstantTimeGapController
 from dqn_btom.drivers.belief import InversePlanner
 from dqn_btom.drivers.model import NONE, DriverModel
 
-_EPS = 1e-9  # times are sums of physics steps: compare with a little slack
+TIME_SLACK = 1e-9  # times are sums of physics steps: compare with a little slack
 
 
 @dataclass(frozen=True)
@@ -32,7 +35,24 @@ class Tick:
     flagged: bool = False  # the observer's change detector flagged a new driver at this step
 
 
-_QUIET = Tick()  # most physics steps: nothing happened (one shared instance on the hot path)
+QUIET = Tick()  # most physics steps: nothing happened (one shared instance on the hot path)
+_BY_HAND = ConstantTimeGapController(gain_space=0.4, gain_speed=0.6)  # a human closing in on a gap by hand
+
+
+class AtTheWheel(Protocol):
+    """The driver as the ACCA env sees them: asked once per physics step, driving while in control."""
+
+    in_control: bool
+    direction: int | None  # the last intervention's direction (BRAKE or ACCELERATE), None before any
+
+    @property
+    def engaged(self) -> bool: ...
+
+    def reset(self, now: float) -> None: ...
+
+    def tick(self, now: float, gap: float, rng: np.random.Generator) -> Tick: ...
+
+    def acceleration(self, distance: float, ego_speed: float, lead_speed: float) -> float: ...
 
 
 class Takeover:
@@ -61,14 +81,14 @@ class Takeover:
         config = self.driver.config
         intervention = revealed = None
         flagged = False
-        if not self.engaged and now >= self.next_check - _EPS:
+        if not self.engaged and now >= self.next_check - TIME_SLACK:
             self.next_check += config.check_interval
             decision = self.driver.decide(gap, rng)
             flagged = self.observer.observe_action(gap, decision)  # a quiet check is evidence too
             if decision != NONE:
                 intervention = self.direction = decision
                 self.pending = now + config.reaction_time
-        if self.pending is not None and now >= self.pending - _EPS:
+        if self.pending is not None and now >= self.pending - TIME_SLACK:
             self.pending, self.in_control = None, True
             self.release_at = self.driver.sample_release_gap(rng)
             self.taken_at = now
@@ -81,5 +101,9 @@ class Takeover:
                 self.in_control = False  # gives up without a clear preference: no evidence
                 self.next_check = now + config.check_interval
         if intervention is None and revealed is None and not flagged:
-            return _QUIET
+            return QUIET
         return Tick(intervention, revealed, flagged)
+
+    def acceleration(self, distance: float, ego_speed: float, lead_speed: float) -> float:
+        """The driver in control closes in on their release gap by hand."""
+        return _BY_HAND.acceleration(distance, ego_speed, lead_speed, self.release_at)

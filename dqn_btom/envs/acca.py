@@ -20,18 +20,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from dqn_btom.controllers import DECREASE, INCREASE, KEEP, SET, ConstantTimeGapController
+from dqn_btom.controllers import DECREASE, INCREASE, KEEP, SET
 from dqn_btom.drivers import DriverConfig, DriverModel
 from dqn_btom.drivers.belief import BeliefFilter, InversePlanner
+from dqn_btom.drivers.person import Person, PersonConfig
 from dqn_btom.drivers.population import DriverPopulation, load_drivers
-from dqn_btom.drivers.takeover import Takeover
+from dqn_btom.drivers.takeover import AtTheWheel, Takeover, Tick
 from dqn_btom.envs.acc import ACCEnv
 from dqn_btom.envs.acc_policies import ContinuousClassicalACC, LearnedACC
 from dqn_btom.envs.acca_config import SET_TARGETS, ACCAConfig, shielded_set_gap
@@ -39,7 +40,20 @@ from dqn_btom.world import Zone
 
 __all__ = ["DECREASE", "INCREASE", "KEEP", "SET", "SET_TARGETS", "ACCAConfig", "ACCAEnv", "shielded_set_gap"]
 
-_DRIVER_CONTROL = ConstantTimeGapController(gain_space=0.4, gain_speed=0.6)  # a human closing in by hand
+
+@dataclass
+class _Interval:
+    """What one decision interval has seen so far, physics step by physics step."""
+
+    intervened: bool
+    direction: int | None
+    revealed: float | None = None
+    driver_zones: set[Zone] = field(default_factory=set)  # passed with the driver in control
+    min_gap_acc: float = math.inf
+    speed_sum: float = 0.0
+    interventions: int = 0
+    to_flag: int | None = None  # the interventions up to the step a change was first flagged
+    ticks: int = 0
 
 
 class ACCAEnv(gym.Env):
@@ -101,7 +115,18 @@ class ACCAEnv(gym.Env):
     def _seat(self, driver: DriverConfig) -> None:
         """``driver`` takes the wheel (told to the car or not: the observer and the belief are kept)."""
         self.driver = DriverModel(driver, self.world.weather)
-        self.takeover = Takeover(self.driver, self.observer)
+        self.takeover: AtTheWheel = Takeover(self.driver, self.observer)
+        self.person: Person | None = None
+
+    def seat_person(self, config: PersonConfig) -> Person:
+        """A person takes the wheel, their keys the driver's inputs (dqn_btom/drivers/person.py): the same
+        observer, belief and shield; until the next ``reset(seed=...)``, which seats the config's driver."""
+        if self.config.set_to == "truth":
+            raise ValueError("acca.set_to=truth needs the driver's true preference: a person's is unknown")
+        self.person = Person(config, self.observer)
+        self.person.reset(self.world.time)
+        self.takeover = self.person
+        return self.person
 
     def driver_preference(self, driver: DriverConfig) -> float:
         """The gap ``driver`` prefers in this env's weather (s)."""
@@ -139,6 +164,7 @@ class ACCAEnv(gym.Env):
             self._new_run(driver)
         elif (
             self._training_drivers is not None
+            and self.person is None
             and self._episodes_with_driver >= self.config.episodes_per_driver
         ):
             self._new_run()  # the population's next driver: a new run, told to the car
@@ -157,6 +183,14 @@ class ACCAEnv(gym.Env):
         return self.observation(), self._info(None)
 
     def step(self, action: int):
+        self.begin_interval(action)
+        while not self.interval_over:
+            self.advance()
+        return self.end_interval()
+
+    def begin_interval(self, action: int) -> None:
+        """The assistant's ``action`` changes the set gap; then :meth:`advance` drives the interval one
+        physics step at a time (what :meth:`step` does at once; a live drive paces it by the clock)."""
         c = self.config
         if not self.action_space.contains(action):
             names = {INCREASE: f"+{c.gap_step} s", DECREASE: f"-{c.gap_step} s", KEEP: "keep"}
@@ -172,7 +206,51 @@ class ACCAEnv(gym.Env):
         self.set_gap = shielded_set_gap(self.set_gap, action, c, target)
         self.acc_env.change_set_gap(self.set_gap)
         self.belief.predict()
-        outcome = self._drive_interval()
+        self._interval = _Interval(self.takeover.engaged, self.takeover.direction)
+
+    @property
+    def interval_over(self) -> bool:
+        run = self._interval
+        return run.ticks >= self._physics_per_interval or self.world.collided
+
+    def advance(self) -> Tick:
+        """One physics step of the interval: the driver (:class:`Takeover` or a person) watches, and
+        whoever is in control drives; the observer sees every check and release."""
+        world, takeover, run = self.world, self.takeover, self._interval
+        gap = world.time_gap
+        tick = takeover.tick(world.time, gap, self.np_random)
+        if tick.intervention is not None:
+            run.intervened, run.direction = True, tick.intervention
+            run.interventions += 1
+        if tick.revealed_gap is not None:
+            run.revealed = tick.revealed_gap
+        if tick.flagged and run.to_flag is None:
+            run.to_flag = run.interventions
+        if takeover.in_control:
+            run.driver_zones.add(world.zone)
+            accel = takeover.acceleration(world.distance, world.ego_speed, world.lead_speed)
+        else:
+            accel = self.acc.acceleration(self.acc_env)
+            run.min_gap_acc = min(run.min_gap_acc, gap)
+        world.step(accel)
+        run.speed_sum += world.ego_speed
+        run.ticks += 1
+        return tick
+
+    def end_interval(self):
+        """The interval's observation, reward (eq. 4's terms), termination and info, as :meth:`step`."""
+        c, run = self.config, self._interval
+        outcome = {
+            "intervened": run.intervened,
+            "direction": run.direction if run.intervened else None,
+            "revealed_gap": run.revealed,
+            "driver_zones": run.driver_zones,
+            "collision": self.world.collided,
+            "mean_speed": run.speed_sum / self._physics_per_interval,
+            "min_gap_acc": run.min_gap_acc,
+            "interventions": run.interventions,
+            "interventions_to_flag": run.interventions if run.to_flag is None else run.to_flag,
+        }
         self._steps += 1
         self.world.render(self.np_random, out=self._frame)
         terms = c.reward.interval_terms(outcome, self.set_gap, self.world.time_gap)
@@ -183,51 +261,6 @@ class ACCAEnv(gym.Env):
 
     def render(self) -> np.ndarray | None:
         return self._frame.copy() if self.render_mode == "rgb_array" else None
-
-    # ------------------------------------------------------------------------------ one interval
-    def _drive_interval(self) -> dict[str, Any]:
-        """Drive one interval: the driver (:class:`Takeover`) watches every physics step, and whoever is
-        in control drives; the observer sees every check and release."""
-        world, takeover = self.world, self.takeover
-        intervened = takeover.engaged
-        direction = takeover.direction if intervened else None
-        revealed: float | None = None
-        driver_zones: set[Zone] = set()  # the zones the ego passed through with the driver in control
-        min_gap_acc, speed_sum, interventions = math.inf, 0.0, 0
-        to_flag: int | None = None  # the interventions up to the step a change was first flagged
-        for _ in range(self._physics_per_interval):
-            gap = world.time_gap
-            tick = takeover.tick(world.time, gap, self.np_random)
-            if tick.intervention is not None:
-                intervened, direction = True, tick.intervention
-                interventions += 1
-            if tick.revealed_gap is not None:
-                revealed = tick.revealed_gap
-            if tick.flagged and to_flag is None:
-                to_flag = interventions
-            if takeover.in_control:
-                driver_zones.add(world.zone)
-                accel = _DRIVER_CONTROL.acceleration(
-                    world.distance, world.ego_speed, world.lead_speed, takeover.release_at
-                )
-            else:
-                accel = self.acc.acceleration(self.acc_env)
-                min_gap_acc = min(min_gap_acc, gap)
-            world.step(accel)
-            speed_sum += world.ego_speed
-            if world.collided:
-                break
-        return {
-            "intervened": intervened,
-            "direction": direction,
-            "revealed_gap": revealed,
-            "driver_zones": driver_zones,
-            "collision": world.collided,
-            "mean_speed": speed_sum / self._physics_per_interval,
-            "min_gap_acc": min_gap_acc,
-            "interventions": interventions,
-            "interventions_to_flag": interventions if to_flag is None else to_flag,
-        }
 
     # ------------------------------------------------------------------------------ run state
     def state_dict(self) -> dict[str, Any]:
@@ -279,8 +312,9 @@ class ACCAEnv(gym.Env):
             "interventions_to_flag": outcome.get("interventions_to_flag", 0),
             "belief_mean": self.belief.mean,
             "belief_std": self.belief.std,
-            "preferred_gap": self.driver.preferred_gap,  # the truth, for the oracle baseline and tests only
-            "driver": self.driver.config.name,
+            # the truth, for the oracle baseline and tests only (a person's: unknown, NaN)
+            "preferred_gap": self.driver.preferred_gap if self.person is None else math.nan,
+            "driver": self.driver.config.name if self.person is None else "person",
             "changes_flagged": self.belief.changes,
             "reward_terms": terms or {},
         }
