@@ -32,7 +32,6 @@ from dqn_btom.world.camera import Camera
 
 Policy = Callable[[Any, dict[str, Any]], int]
 LOG_FILE = "session.jsonl"
-SUGGESTIONS = {INCREASE: "+step", DECREASE: "-step", KEEP: "keep", SET: "set"}
 
 
 class SessionLog:
@@ -98,6 +97,8 @@ class DriveSession:
         self._changed = threading.Condition()
         self._between = True  # the next physics step begins an interval (the assistant acts first)
         self._per_second = round(1.0 / env.config.acc.world.dynamics.dt)
+        step = env.config.gap_step
+        self._labels = {INCREASE: f"+{step:g} s", DECREASE: f"-{step:g} s", KEEP: "keep", SET: "set"}
 
     # ------------------------------------------------------------------ from the server's threads
     def press(self, key: str) -> None:
@@ -152,11 +153,13 @@ class DriveSession:
             env.begin_interval(action)
             self.suggestion = {
                 "time": self.time,
-                "action": SUGGESTIONS[action],
+                "action": self._labels[action],
                 "from": before,
                 "to": env.set_gap,
             }
-            self.log.write("decision", interval=self.interval, **self.suggestion, **self._belief())
+            self.log.write(
+                "decision", interval=self.interval, **self.suggestion, **self._scene(), **self._belief()
+            )
             self._between = False
         tick = env.advance()
         self.steps += 1
@@ -181,6 +184,7 @@ class DriveSession:
                 interventions=self.info["interventions"],
                 set_gap=self.info["set_gap"],
                 collision=self.info["collision"],
+                **self._scene(),
                 **self._belief(),
             )
             self.interval += 1
@@ -205,18 +209,23 @@ class DriveSession:
         low, high = self.env.belief.credible_interval(0.9)
         return {"belief_mean": self.env.belief.mean, "belief_low": low, "belief_high": high}
 
+    def _scene(self) -> dict[str, Any]:
+        world, held = self.env.world, self.person.held
+        return {
+            "gap": _finite(world.time_gap),
+            "zone": world.zone.label,
+            "key": None if held is None else ACTIONS[held],
+        }
+
     def state(self) -> dict[str, Any]:
         """The numbers the page shows and the per-second line logs."""
         world, env = self.env.world, self.env
-        held = self.person.held
         return {
             "time": round(self.time, 3),
-            "gap": _finite(world.time_gap),
+            **self._scene(),
             "distance": world.distance,
             "speed": world.ego_speed,
             "set_gap": env.set_gap,
-            "zone": world.zone.label,
-            "key": None if held is None else ACTIONS[held],
             "in_control": self.person.in_control,
             "interventions": self.interventions,
             "revealed": self.revealed[-1] if self.revealed else None,
