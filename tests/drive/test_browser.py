@@ -29,17 +29,9 @@ ANSWERS = [1, 2, 5, 1, 2, 4, 1, 5, 3]  # mostly positive, item 9 neutral
 POPULATION_SETTLED_WITHIN = 5  # results/population: 90% of simulated drivers settled within 5 interventions
 
 
-def _serve(tmp_path: Path) -> tuple[subprocess.Popen, str, Path]:
-    command = [
-        sys.executable,
-        "-m",
-        "dqn_btom.drive.cli",
-        f"drive.out={tmp_path}",
-        "drive.minutes=2.5",
-        "drive.speed=8",
-        "drive.linger=60",
-        "seed=7",
-    ]
+def _serve(tmp_path: Path, overrides: list[str]) -> tuple[subprocess.Popen, str, Path]:
+    """``dqn-btom-drive`` with ``overrides``, sessions in ``tmp_path``: the server, its URL, the session."""
+    command = [sys.executable, "-m", "dqn_btom.drive.cli", f"drive.out={tmp_path}", *overrides]
     server = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
     line = server.stdout.readline()
     url = line.split("drive at ", 1)[1].split()[0]
@@ -66,7 +58,9 @@ def _drive(page, person: ScriptedPerson) -> int:
 def test_a_person_in_the_browser_drives_the_assistant_learns_their_gap_and_they_answer(tmp_path):
     from playwright.sync_api import sync_playwright
 
-    server, url, folder = _serve(tmp_path)
+    server, url, folder = _serve(
+        tmp_path, ["drive.minutes=2.5", "drive.speed=8", "drive.linger=60", "seed=7"]
+    )
     person = ScriptedPerson(preferred=2.4, tolerance=0.5)
     try:
         with sync_playwright() as playwright:
@@ -101,3 +95,39 @@ def test_a_person_in_the_browser_drives_the_assistant_learns_their_gap_and_they_
     assert [i["answer"] for i in answers["items"]] == ANSWERS
     assert {k: answers[k] for k in ("usefulness", "satisfying")} == questionnaire.score(ANSWERS)
     assert summary["usefulness"] == answers["usefulness"] and (folder / report.FIGURE).is_file()
+
+
+@pytest.mark.slow
+def test_the_buttons_drive_as_the_keys_do_and_a_closed_tab_lets_go(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    server, url, folder = _serve(tmp_path, ["drive.minutes=0.5", "drive.speed=2", "drive.linger=0"])
+    try:
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=BROWSER, args=["--no-sandbox"])
+            page = browser.new_page(has_touch=True)
+            page.goto(url)
+            page.wait_for_function("window.driveStats.frames > 2")
+            page.hover("#brake")
+            page.mouse.down()  # a pointer held on the button: braking
+            page.wait_for_function(
+                "document.getElementById('researcher').textContent.includes('interventions 1')"
+            )
+            page.mouse.up()
+            page.wait_for_timeout(500)
+            page.hover("#accelerate")
+            page.mouse.down()
+            page.wait_for_function(
+                "document.getElementById('researcher').textContent.includes('interventions 2')"
+            )
+            page.close()  # the tab goes with the key still held
+            browser.close()
+        server.wait(60)
+    finally:
+        if server.poll() is None:
+            server.kill()
+    lines = [json.loads(x) for x in (folder / LOG_FILE).read_text().splitlines()]
+    keys = [x["key"] for x in lines if x["kind"] == "key"]
+    assert keys[:3] == ["brake", "release", "accelerate"] and keys[-1] == "release"
+    assert [x["direction"] for x in lines if x["kind"] == "intervention"][:2] == ["brake", "accelerate"]
+    assert sum(x["kind"] == "revealed" for x in lines) >= 2  # each let-go a hand-back, the closed tab's too
