@@ -61,12 +61,9 @@ def compose_drive(overrides: Sequence[str]) -> DictConfig:
 
 def _recorded(path: Path) -> list[str]:
     """The overrides that trained the ACCA checkpoint at ``path`` (its run folder's config.yaml)."""
-    saved = path.parent.parent / "config.yaml"
     if not path.is_file():
         raise ValueError(f"drive.checkpoint {path} not found")
-    if not saved.is_file():
-        raise ValueError(f"{saved} not found: drive.checkpoint needs the checkpoint's run folder")
-    record = yaml.safe_load(saved.read_text())
+    record = runs.checkpoint_record(path, "drive.checkpoint")
     if (record.get("config") or {}).get("agent", {}).get("name") != "acca":
         raise ValueError(f"drive.checkpoint {path} is not an assistant's (agent=acca) checkpoint")
     return [o for o in record["overrides"] if not o.startswith("hydra.")]
@@ -142,19 +139,18 @@ def serve(prepared: Prepared, folder: Path, server: DriveServer) -> DriveSession
     try:
         while runner.is_alive():
             runner.join(0.2)
-        step = prepared.env.config.gap_step
-        summary = reports.report(folder, step)
+        summary = reports.report(folder)
         print(
             f"{PROG}: drive over: {summary['interventions']} interventions, settled at "
             f"{summary['settled_gap']:.1f} s; the questionnaire is on the page",
             flush=True,
         )
         if server.answered.wait(drive.linger):
-            reports.report(folder, step)
+            reports.report(folder)
     except KeyboardInterrupt:
         stop.set()
         runner.join(5.0)
-        reports.report(folder, prepared.env.config.gap_step)
+        reports.report(folder)
     finally:
         server.closing.set()
         server.shutdown()
@@ -166,15 +162,14 @@ def _report_main(argv: Sequence[str]) -> None:
     parser = Parser(prog=PROG, description="write drive sessions' figures and summaries again")
     parser.add_argument("--report", nargs="+", type=Path, required=True, metavar="RUN")
     parser.add_argument("--out", type=Path, help="where a study of several sessions goes")
-    parser.add_argument("--gap-step", type=float, default=0.2, help="the assistant's gap step (s)")
     args = parser.parse_args(argv)
     try:
         for folder in args.report:  # every folder checked before any is written
             reports.read_log(folder)
         if len(args.report) == 1:
-            print(reports.report(args.report[0], args.gap_step))
+            print(reports.report(args.report[0]))
         else:
-            print(reports.study(args.report, args.out or args.report[0].parent, args.gap_step))
+            print(reports.study(args.report, args.out or args.report[0].parent))
     except ValueError as error:
         parser.exit(2, f"{PROG}: error: {error}\n")
 

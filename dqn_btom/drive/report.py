@@ -36,13 +36,14 @@ def read_log(folder: Path) -> list[dict[str, Any]]:
             lines.append(json.loads(text))
         except json.JSONDecodeError:
             break
-    if not lines or lines[0].get("kind") != "start":
+    if not lines or lines[0].get("kind") != "start" or "gap_step" not in lines[0]:
         raise ValueError(f"{path} does not start with the session's start line")
     return lines
 
 
-def summarise(lines: Sequence[dict[str, Any]], step: float) -> dict[str, Any]:
-    """The drive's numbers (see the module's docstring); ``step`` is the assistant's gap step (s)."""
+def summarise(lines: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The drive's numbers (see the module's docstring), the gap step the one the start line records."""
+    step = lines[0]["gap_step"]
     decisions = [x for x in lines if x["kind"] == "decision"]
     seconds = [x for x in lines if x["kind"] == "second"]
     driven = seconds[-1]["time"] if seconds else 0.0
@@ -68,10 +69,10 @@ def summarise(lines: Sequence[dict[str, Any]], step: float) -> dict[str, Any]:
     }
 
 
-def report(folder: Path, step: float) -> dict[str, Any]:
+def report(folder: Path) -> dict[str, Any]:
     """Write ``summary.json`` and ``drive.png`` into a session ``folder``; returns the summary."""
     lines = read_log(folder)
-    summary = summarise(lines, step)
+    summary = summarise(lines)
     if (folder / ANSWERS).is_file():
         answers = json.loads((folder / ANSWERS).read_text())
         summary.update({k: answers[k] for k in ("usefulness", "satisfying")})
@@ -129,9 +130,9 @@ def figure(lines: Sequence[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def study(folders: Sequence[Path], out: Path, step: float) -> str:
+def study(folders: Sequence[Path], out: Path) -> str:
     """Every session's report, and ``study.md`` (a row per session) and ``study.png`` in ``out``."""
-    rows = [(folder, report(folder, step)) for folder in folders]
+    rows = [(folder, report(folder)) for folder in folders]
     table = [
         "| session | minutes | interventions / h | settled gap (s) | time to settle (s) | "
         "usefulness | satisfying |",

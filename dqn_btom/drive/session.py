@@ -131,7 +131,9 @@ class DriveSession:
         while not self.begun.wait(0.2):
             if stop is not None and stop.is_set():
                 break
-        self.log.write("start", config=asdict(self.config), dt=dt, wall=time.time())
+        self.log.write(
+            "start", config=asdict(self.config), dt=dt, gap_step=self.env.config.gap_step, wall=time.time()
+        )
         started = time.perf_counter()
         period = 1.0 / self.config.fps
         while self.steps < total and not (stop is not None and stop.is_set()):

@@ -60,6 +60,15 @@ def run_key(resolved: dict[str, Any], inputs: dict[str, str]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def checkpoint_record(checkpoint: str | Path, command: str) -> dict[str, Any]:
+    """The ``config.yaml`` of the run a checkpoint (``<run>/checkpoints/<name>.pt``) belongs to: the
+    overrides and the config that trained it; ValueError in one line where there is none."""
+    saved = Path(checkpoint).parent.parent / "config.yaml"
+    if not saved.is_file():
+        raise ValueError(f"{saved} not found: {command} needs the checkpoint's run folder")
+    return yaml.safe_load(saved.read_text())
+
+
 def recorded_key(run_dir: Path) -> str | None:
     path = run_dir / "config.yaml"
     if not path.is_file():

@@ -121,7 +121,7 @@ class Driver(Protocol):
 
 class ShieldedLearnedACC:
     """A learned ACC's greedy Q-values, for all live drives in one batch, each through its own shield;
-    asked at every check of the shield (twice a decision period by default: :class:`ShieldedACC`)."""
+    asked at every check of the shield (once a decision period by default: :class:`ShieldedACC`)."""
 
     looks = True
 

@@ -190,10 +190,7 @@ def evaluate_checkpoint(argv: Sequence[str]) -> tuple[Path, dict[str, Any]]:
     if cfg.checkpoint is None:
         raise ValueError("checkpoint=PATH is required")
     path = Path(cfg.checkpoint)
-    saved = path.parent.parent / "config.yaml"
-    if not saved.is_file():
-        raise ValueError(f"{saved} not found: dqn-btom-eval needs the checkpoint's run folder")
-    recorded = yaml.safe_load(saved.read_text())["overrides"]
+    recorded = runs.checkpoint_record(path, "dqn-btom-eval")["overrides"]
     mine = [o for o in given if not o.startswith(("checkpoint=", "episodes="))]
     _, plan = builder.compose_plan([*recorded, *mine])
     named = [o for o in mine if not o.startswith("hydra.")]  # where presets are found changes nothing

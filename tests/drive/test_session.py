@@ -43,7 +43,7 @@ def test_a_scripted_person_gets_a_set_gap_within_their_tolerance_within_the_popu
     person = ScriptedPerson(preferred=2.4, tolerance=0.5)
     sent = drive_scripted(session, person)
     session.log.close()
-    summary = report.report(tmp_path, prepared.env.config.gap_step)
+    summary = report.report(tmp_path)
     lines = [json.loads(x) for x in (tmp_path / LOG_FILE).read_text().splitlines()]
     to_settle = interventions_to_settle(lines, person)
     assert to_settle is not None and 1 <= to_settle <= POPULATION_SETTLED_WITHIN, (to_settle, summary)
@@ -74,7 +74,7 @@ def test_a_killed_server_leaves_a_log_up_to_its_last_second_and_a_report_of_it(t
     seconds = [json.loads(x) for x in (folder / LOG_FILE).read_text().splitlines() if '"second"' in x]
     assert len(seconds) >= 8  # flushed as it went: at most the last second of the ~12 lost
     assert [s["time"] for s in seconds] == [float(t) for t in range(1, len(seconds) + 1)]
-    summary = report.report(folder, 0.2)
+    summary = report.report(folder)
     assert not summary["finished"] and summary["minutes_driven"] == len(seconds) / 60.0
 
 
