@@ -274,6 +274,13 @@ class ACCEnv(gym.Env):
         self._frames[..., :-3] = self._frames[..., 3:]
         self._frames[..., -3:] = self._render(self._scratch)
 
+    def restart_stack(self) -> None:
+        """Fill the stack with its newest frame, as :meth:`reset` does: the frames before a gap in the
+        ACC's control (a driver who drove) are no longer a decision period apart."""
+        newest = self._frames[..., -3:].copy()
+        for k in range(self.config.frame_stack - 1):
+            self._frames[..., 3 * k : 3 * k + 3] = newest
+
     def _render(self, out: np.ndarray) -> np.ndarray:
         share = self.config.brake_light_share
         lit = True if share > 0 and self.np_random.random() < share else None

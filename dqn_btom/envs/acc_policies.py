@@ -301,7 +301,8 @@ class LearnedACC:
         every = acc_env.config.decision_period if self.shielded is None else self.shielded.check
         self._period = round(every / acc_env.config.world.dynamics.dt)
         self._accelerations = acc_env.config.accelerations
-        self._steps, self._accel = 0, 0.0
+        self._steps, self._accel, self._time = 0, 0.0, None
+        self._dt = acc_env.config.world.dynamics.dt
         self._decider: Any = self.agent
 
     @property
@@ -318,13 +319,23 @@ class LearnedACC:
             self.shielded.agent = perception
 
     def reset(self) -> None:
-        self._steps = 0
+        self._steps, self._time = 0, None
         if self.shielded is not None:
             self.shielded.reset()
 
     def acceleration(self, acc_env: ACCEnv) -> float:
+        """The acceleration for this physics step. Called only while the ACC is in control: after a gap in
+        the world's clock (a driver drove) it decides at once on a fresh frame stack, rather than hold
+        what it chose before the takeover until its decision grid comes round."""
+        time = acc_env.world.time
+        handed_back = self._time is not None and abs(time - self._time - self._dt) > 1e-6
+        self._time = time
+        if handed_back:
+            self._steps = 0
         if self._steps % self._period == 0:
             acc_env.capture_frame()
+            if handed_back:
+                acc_env.restart_stack()
             obs = acc_env.observation()
             if self.shielded is None:
                 action = self._decider.act(obs, eval_mode=True)

@@ -144,3 +144,38 @@ def test_the_classical_controller_through_the_rule_drives_as_the_controller_unle
     assert drive("constant", 3.0) == (40, 0)  # a steady lead 3 s ahead: nothing to object to
     kept, objected = drive("sinusoidal", 1.2)
     assert objected > kept > 0  # behind a lead slowing, the 1.2 s floor is mostly unsafe by the rule
+
+
+def test_after_a_driver_hands_back_the_learned_acc_decides_at_once_on_a_fresh_frame_stack(tmp_path):
+    from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, train
+    from dqn_btom.envs.acc_policies import LearnedACC
+
+    config = ACCConfig(world=CONFIG.world, frame_stack=2)
+    train(
+        lambda: ACCEnv(config),
+        DQNConfig(batch_size=4, learning_starts=20, network=NetworkConfig(width=8)),
+        TrainConfig(total_timesteps=40, eval_episodes=1, threads=1),
+        tmp_path,
+    )
+    env = ACCEnv(config)
+    env.reset(seed=0)
+    acc = LearnedACC(str(tmp_path / "checkpoints" / "last.pt"), env, shield=ShieldConfig(enabled=False))
+    seen = []
+    original = acc.agent.act
+    acc.agent.act = lambda obs, eval_mode=False: seen.append(obs["image"]) or original(obs, eval_mode)
+    steps = round(config.decision_period / config.world.dynamics.dt)
+    for _ in range(steps // 2):  # half a decision period: one decision
+        env.world.step(acc.acceleration(env))
+    assert len(seen) == 1
+    for _ in range(3):  # a driver drives three physics steps
+        env.world.step(0.0)
+    env.world.step(acc.acceleration(env))  # handed back: it decides now, not at the grid's next second
+    assert len(seen) == 2
+    image = seen[-1]
+    assert np.array_equal(image[..., :3], image[..., 3:])  # no frame from before the takeover in the stack
+    assert not np.array_equal(seen[0][..., 3:], image[..., 3:])  # a frame of now, not the old one
+    for _ in range(steps - 1):  # then once a decision period again, counted from the hand-back
+        env.world.step(acc.acceleration(env))
+    assert len(seen) == 2
+    env.world.step(acc.acceleration(env))
+    assert len(seen) == 3 and not np.array_equal(seen[-1][..., :3], seen[-1][..., 3:])
