@@ -11,7 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +19,7 @@ import numpy as np
 
 from dqn_btom.controllers import BASELINES
 from dqn_btom.pipeline import runs
-from dqn_btom.pipeline.paper import braking_trace, campaign, figures, page, safety, tracking
+from dqn_btom.pipeline.paper import campaign, figures, moving_traffic, page, safety, tracking
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir, acca_dir, accs, baselines_path, ceiling_path
 
 # Table 1 of the paper (clear weather only).
@@ -130,7 +130,7 @@ def table1_rows(grid: Grid, data: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def write_table1(rows: list[dict[str, Any]], grid: Grid, results: Path) -> None:
+def write_table1(rows: list[dict[str, Any]], grid: Grid, results: Path, more: Sequence[str] = ()) -> None:
     with open(results / "table1.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, ["weather", "driver", "source", *TABLE1_FIELDS], extrasaction="ignore")
         writer.writeheader()
@@ -153,7 +153,7 @@ def write_table1(rows: list[dict[str, Any]], grid: Grid, results: Path) -> None:
         ("gap when failed", _field("mean_gap_failure", _num)),
         ("difference", _field("gap_difference", _num)),
     ]
-    lines += _markdown(columns, rows)
+    lines += [*_markdown(columns, rows), *more]
     (results / "table1.md").write_text("\n".join(lines) + "\n")
 
 
@@ -307,7 +307,8 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
     figures.figure4(grid, root, results / "figure4.png")
     figures.figure5(grid, root, results / "figure5.png")
     table1 = table1_rows(grid, data)
-    write_table1(table1, grid, results)
+    traffic = moving_traffic.rows(grid, root, data["acca"])
+    write_table1(table1, grid, results, moving_traffic.markdown(traffic))
     ablations = ablation_rows(grid, data)
     accs = acc_rows(grid, data)
     write_ablations(ablations, accs, grid, results)
@@ -315,22 +316,8 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
     held = tracking.tracking_rows(grid, data, ceilings)
     moving = tracking.moving_rows(grid, data, ceilings)
     lead_rows = tracking.safety_rows(grid, data, ceilings)
-    tracking.figure_tracking(grid, held, results / "acc_tracking.png")
     campaign_part = safety.report(root, results)
-    bests = [acc_dir(root, w, grid.seeds[0]) / "checkpoints" / "best.pt" for w in grid.weathers]
-    trace = []
-    if all(best.is_file() for best in bests):
-        braking_trace.figure(grid, root, results / "braking_trace.png")
-        trace = ["", "![One drive behind follow_leading_vehicle: the DQN alone and through its shield]"
-                 "(braking_trace.png)"]  # fmt: skip
-    intro = (
-        "The learned ACC (each seed's `best.pt`) after a 1 s step of the set gap from steady following "
-        "behind the paper's lead: mean |held − set| over 20–40 s, mean over the seeds; beside it the "
-        "true-state classical controller on the same actions. Then collisions per 30 s episode behind "
-        "each lead profile (set gaps drawn from [1.2, 7] s)."
-    )
-    lines = ["# The learned ACC", "", intro, "", *tracking.markdown(held, moving, lead_rows), *trace]
-    (results / "acc_tracking.md").write_text("\n".join(lines) + "\n")
+    tracking.write_page(grid, root, results, held, moving, lead_rows)
     summary = {
         **meta,
         "targets": {
@@ -340,6 +327,7 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
             **wall_time_targets(meta),
         },
         "table1": table1,
+        "table1_moving_traffic": traffic,
         "ablations": ablations,
         "acc": accs,
         "acc_tracking": held,

@@ -12,7 +12,7 @@ Stages, each a plain command a user could type:
    controller on the ACC's own actions) through the ACC's evaluation;
 4. the safety campaign (:mod:`dqn_btom.pipeline.paper.campaign`): every lead preset, both weathers, every
    seed's learned ACC through its shield beside the classical controller, ``safety_drives`` drives per
-   lead and weather;
+   lead and weather; then Table 1 in moving traffic (:mod:`dqn_btom.pipeline.paper.moving_traffic`);
 5. :mod:`dqn_btom.pipeline.paper.report`: figures, tables and ``summary.json`` in the results folder.
 
 Run folders are ``<runs>/<grid>/acc/<weather>-seed<k>`` and
@@ -44,7 +44,7 @@ from dqn_btom.pipeline import cli, launch, machine, runs
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline.cli import explained, sweep_combinations, task_overrides
 from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy, moving_lead_tracking
-from dqn_btom.pipeline.paper import campaign
+from dqn_btom.pipeline.paper import campaign, moving_traffic
 from dqn_btom.pipeline.paper.grid import (
     ACC_RUN,
     ACCA_RUN,
@@ -245,6 +245,8 @@ def _reproduce(grid: Grid, root: Path, results: Path, force: bool, how: launch.L
         evaluate_control_ceiling(grid, weather, ceiling_path(root, weather))
     print(f"\nthe safety campaign: {grid.safety_drives} drives per lead and weather", flush=True)
     campaign.run_campaign(grid, root, campaign.Campaign(campaign.leads(), grid.safety_drives), force)
+    print("\nTable 1 in moving traffic: the assistants with the lead drawn from the presets", flush=True)
+    moving_traffic.evaluate(grid, root, force)
     wall = time.perf_counter() - started
     meta = {
         "grid": asdict(grid),

@@ -7,14 +7,13 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from dqn_btom.pipeline.evaluate import MOVING_ABOVE
-
-if TYPE_CHECKING:
-    from dqn_btom.pipeline.paper.grid import Grid
+from dqn_btom.pipeline.paper import braking_trace
+from dqn_btom.pipeline.paper.grid import Grid, acc_dir
 
 # The issue's bounds on the mean |held - set| after a 1 s step: tight up to 4.4 s, looser at 5.1 and 6 s,
 # where even the true-state classical controller on these actions is 0.4 s off.
@@ -240,3 +239,32 @@ def markdown(
             f"| {r['weather']} | {r['lead']} | {deployed} | {alone} | {r['classical_collision_rate']:.0%} |"
         )
     return lines
+
+
+INTRO = (
+    "The learned ACC (each seed's `best.pt`) after a 1 s step of the set gap from steady following "
+    "behind the paper's lead: mean |held − set| over 20–40 s, mean over the seeds; beside it the "
+    "true-state classical controller on the same actions. Then collisions per 30 s episode behind "
+    "each lead profile (set gaps drawn from [1.2, 7] s)."
+)
+
+
+def write_page(
+    grid: Grid,
+    root: Path,
+    results: Path,
+    held: list[dict[str, Any]],
+    moving: list[dict[str, Any]],
+    lead_rows: list[dict[str, Any]],
+) -> None:
+    """``acc_tracking.png``, ``braking_trace.png`` (where the first seed's ACCs are there) and
+    ``acc_tracking.md`` in ``results``."""
+    figure_tracking(grid, held, results / "acc_tracking.png")
+    bests = [acc_dir(root, w, grid.seeds[0]) / "checkpoints" / "best.pt" for w in grid.weathers]
+    trace = []
+    if all(best.is_file() for best in bests):
+        braking_trace.figure(grid, root, results / "braking_trace.png")
+        trace = ["", "![One drive behind follow_leading_vehicle: the DQN alone and through its shield]"
+                 "(braking_trace.png)"]  # fmt: skip
+    lines = ["# The learned ACC", "", INTRO, "", *markdown(held, moving, lead_rows), *trace]
+    (results / "acc_tracking.md").write_text("\n".join(lines) + "\n")

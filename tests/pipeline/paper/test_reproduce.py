@@ -176,6 +176,12 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
     assert set(summary["targets"]["dqn_belief_of_oracle"]) == {
         f"{d}/{w}" for d in ("aggressive", "conservative") for w in ("clear_noon", "wet_sunset")
     }
+    # Table 1 in moving traffic: every weather, driver and ACC, each seed beside the paper's lead
+    traffic = summary["table1_moving_traffic"]
+    assert len(traffic) == 2 * 2 * 2 and all(len(r["oracle"]) == len(r["oracle_paper_lead"]) for r in traffic)
+    assert "## In moving traffic" in (results / "table1.md").read_text()
+    traffic_cells = sorted((tmp_path / "runs" / "quick" / "moving_traffic").glob("*.json"))
+    cell_stamps = [p.stat().st_mtime_ns for p in traffic_cells]
     # a rerun trains nothing: every run is reused, and the results are the same
     metrics = sorted((tmp_path / "runs").rglob("metrics.json"))
     stamps = [p.stat().st_mtime_ns for p in metrics]
@@ -184,6 +190,7 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
     assert again.stdout.count("reused") == len(metrics) == 2 + 8 + 4
     assert [p.stat().st_mtime_ns for p in metrics] == stamps
     assert campaign.stat().st_mtime_ns == campaign_stamp  # nothing it drove changed: reused
+    assert len(traffic_cells) == 8 and [p.stat().st_mtime_ns for p in traffic_cells] == cell_stamps
     assert (results / "table1.csv").read_text() == table
     # --report-only rewrites the folder and keeps what it cannot measure (issue 43): the wall time, the
     # machine, the commands of the run that measured them
