@@ -15,8 +15,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from dqn_btom.controllers import BASELINES, baseline_assistants
 from dqn_btom.dqn import rollout
 from dqn_btom.envs import ACCAEnv, ACCConfig, ACCEnv
+from dqn_btom.envs.acca_config import ACCAConfig, baseline_env_config
 from dqn_btom.world import Zone
 
 Policy = Callable[[Any, dict[str, Any]], int]
@@ -36,6 +38,16 @@ class EvaluationSeeds:
 
 
 SEEDS = EvaluationSeeds()
+
+
+def evaluate_baselines_on(
+    config: ACCAConfig, episodes: int, seed: int, names: Sequence[str] = BASELINES
+) -> dict[str, dict[str, Any]]:
+    """The baseline assistants ``names`` (dqn_btom/controllers.py) on the ACCA of ``config``, each
+    evaluated as a learner's run is (the same episodes from the same seed), on the task they speak."""
+    assistants = baseline_assistants(config.gap_floor, config.gap_max, config.gap_step)
+    task = baseline_env_config(config)
+    return {name: evaluate_policy(ACCAEnv(task), assistants[name].act, episodes, seed) for name in names}
 
 
 def protocol_config(config: ACCConfig, **changes: Any) -> ACCConfig:

@@ -15,21 +15,15 @@ import json
 from pathlib import Path
 from typing import Any
 
-import yaml
 from joblib import Parallel, delayed
 
-from dqn_btom.controllers import baseline_assistants
-from dqn_btom.envs.acca import ACCAEnv
-from dqn_btom.envs.acca_config import baseline_env_config
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline import launch, runs
-from dqn_btom.pipeline.evaluate import MOVING_LEADS, SEEDS, evaluate_policy
+from dqn_btom.pipeline.evaluate import MOVING_LEADS, SEEDS, evaluate_baselines_on, evaluate_policy
 from dqn_btom.pipeline.paper.grid import Grid, acc_suffix, acca_dir, accs
 
 ASSISTANTS = ("oracle", "belief_greedy", "dqn_belief")  # the fixed gap is the same in any traffic
 LEAD_MIX = MOVING_LEADS  # drawn beside the paper's lead, one lead an episode
-
-
 MIX_OVERRIDE = f"agent.env.acc.lead_mix=[{','.join(LEAD_MIX)}]"
 
 
@@ -53,15 +47,13 @@ def evaluate_cell(run_dir: Path, out: Path, threads: int) -> dict[str, Any]:
     if out.is_file() and json.loads(out.read_text()).get("key") == key:
         return json.loads(out.read_text())
     use_threads(threads)
-    recorded = yaml.safe_load((run_dir / "config.yaml").read_text())["overrides"]
+    best = run_dir / "checkpoints" / "best.pt"
+    recorded = runs.checkpoint_record(best, "Table 1 in moving traffic")["overrides"]
     cfg, plan = builder.compose_plan([*recorded, MIX_OVERRIDE])
     episodes, seed = cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics
-    c = plan.env_config
     record: dict[str, Any] = {"key": key, "run": str(run_dir), "lead_mix": list(LEAD_MIX)}
-    baselines = baseline_assistants(c.gap_floor, c.gap_max, c.gap_step)
-    for name in ASSISTANTS[:2]:
-        record[name] = evaluate_policy(ACCAEnv(baseline_env_config(c)), baselines[name].act, episodes, seed)
-    agent = load_agent(run_dir / "checkpoints" / "best.pt", plan)
+    record.update(evaluate_baselines_on(plan.env_config, episodes, seed, ASSISTANTS[:2]))
+    agent = load_agent(best, plan)
     greedy = lambda obs, _info: agent.act(obs, eval_mode=True)  # noqa: E731
     record["dqn_belief"] = evaluate_policy(plan.make_env(), greedy, episodes, seed)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -36,14 +36,12 @@ from typing import Any
 
 from joblib import Parallel, delayed
 
-from dqn_btom.controllers import BASELINES, DiscreteClassicalACC, baseline_assistants
+from dqn_btom.controllers import BASELINES, DiscreteClassicalACC
 from dqn_btom.envs.acc_policies import RuledClassicalACC
-from dqn_btom.envs.acca import ACCAEnv
-from dqn_btom.envs.acca_config import baseline_env_config
 from dqn_btom.pipeline import cli, launch, machine, runs
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline.cli import explained, sweep_combinations, task_overrides
-from dqn_btom.pipeline.evaluate import SEEDS, evaluate_policy, moving_lead_tracking
+from dqn_btom.pipeline.evaluate import SEEDS, evaluate_baselines_on, moving_lead_tracking
 from dqn_btom.pipeline.paper import campaign, moving_traffic
 from dqn_btom.pipeline.paper.grid import (
     ACC_RUN,
@@ -164,11 +162,8 @@ def evaluate_baselines(overrides: list[str], out: Path, threads: int) -> dict[st
     key = runs.run_key({**config, "baselines": BASELINES}, runs.inputs_of(config))
     if out.is_file() and json.loads(out.read_text()).get("key") == key:
         return json.loads(out.read_text())
-    c = plan.env_config
-    record: dict[str, Any] = {"key": key, "overrides": overrides}
     episodes, seed = cfg.experiment.eval_episodes, cfg.seed + SEEDS.metrics
-    for name, policy in baseline_assistants(c.gap_floor, c.gap_max, c.gap_step).items():
-        record[name] = evaluate_policy(ACCAEnv(baseline_env_config(c)), policy.act, episodes, seed)
+    record = {"key": key, "overrides": overrides, **evaluate_baselines_on(plan.env_config, episodes, seed)}
     runs.write_atomic(out, json.dumps(runs.finite(record), indent=2))
     return record
 
