@@ -10,7 +10,7 @@ import pytest
 
 from dqn_btom import bench, render
 from dqn_btom.drive import cli as drive
-from dqn_btom.pipeline import train
+from dqn_btom.pipeline import perception, train
 from dqn_btom.pipeline.paper import reproduce, safety
 from dqn_btom.pipeline.population import detector_calibration, drift_calibration
 from dqn_btom.pipeline.population import reproduce as population
@@ -74,6 +74,9 @@ CASES = [
         "--shield.margin: expected a finite number, got nan",
     ),
     (safety.main, ["--grid", PAPER_GRID, "--shield", "margn=1"], "margn"),
+    (safety.main, ["--grid", PAPER_GRID, "--shield", "frames=9"], "frames must be an integer in [1, 4]"),
+    # python -m dqn_btom.pipeline.perception
+    (perception.main, ["nowhere"], "nowhere"),
     (safety.main, ["--grid", PAPER_GRID, "--leads", "nowhere"], "nowhere"),
     # the calibrations
     (detector_calibration.main, ["--budget", "nan"], "--budget"),

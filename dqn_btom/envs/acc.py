@@ -56,6 +56,9 @@ class ACCConfig:
     # from this range, so the ACC also learns to read distances behind faster and slower leads; None:
     # the profile's own speed
     lead_speed_range: tuple[float, float] | None = None
+    # the dashcam frames of the last this many physics steps a step's info carries for a shield that
+    # reads several (``info["shield_view"]``, :meth:`ACCEnv.shield_view`); 1: none
+    shield_frames: int = 1
 
     def __post_init__(self) -> None:
         presets.require_finite(self, "acc")
@@ -86,6 +89,8 @@ class ACCConfig:
             raise ValueError(f"acc.set_gap must be positive, got {self.set_gap}")
         if self.frame_stack < 1:
             raise ValueError(f"acc.frame_stack must be >= 1, got {self.frame_stack}")
+        if not 1 <= self.shield_frames <= steps:
+            raise ValueError(f"acc.shield_frames must lie in [1, {round(steps)}], got {self.shield_frames}")
         if (
             self.lead_start_range is not None
             and not 0 <= self.lead_start_range[0] <= self.lead_start_range[1]
@@ -167,6 +172,8 @@ class ACCEnv(gym.Env):
         self.config = config
         self.render_mode = render_mode
         self.world = World(config.world)
+        self.world.remember(config.shield_frames - 1)
+        self._shield_rng, self._episodes = np.random.default_rng(0), 0
         self._leads = (self.world.lead, *(load_lead_profile(lead) for lead in config.lead_mix))
         self._physics_steps = round(config.decision_period / config.world.dynamics.dt)
         cam = config.world.camera
@@ -189,6 +196,10 @@ class ACCEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        # the shield's extra frames draw their sensor noise from a stream of their own: the ACC's frames
+        # and episodes are the same whether a shield reads one frame or several
+        self._episodes = 0 if seed is not None else self._episodes + 1
+        self._shield_rng = np.random.default_rng([max(self.np_random_seed, 0), self._episodes])
         options = options or {}
         if "set_gap" in options:
             self.change_set_gap(options["set_gap"])
@@ -281,6 +292,18 @@ class ACCEnv(gym.Env):
         for k in range(self.config.frame_stack - 1):
             self._frames[..., 3 * k : 3 * k + 3] = newest
 
+    def shield_view(self, frames: int) -> tuple[np.ndarray, np.ndarray]:
+        """The dashcam frames of the last ``frames`` physics steps, oldest first, the newest the
+        observation's own (:meth:`capture_frame`'s), and the ego's travel since each (m): what a shield
+        that averages several readings reads (dqn_btom/envs/shield_perception.py). The world must
+        remember ``frames - 1`` steps (``shield_frames``, or ``world.remember``)."""
+        images = np.empty((frames, *self._scratch.shape), np.uint8)
+        travel = np.zeros(frames)
+        for k in range(frames - 1):
+            _, travel[k] = self.world.render_recent(frames - 1 - k, self._shield_rng, images[k])
+        images[-1] = self._frames[..., -3:]
+        return images, travel
+
     def _render(self, out: np.ndarray) -> np.ndarray:
         share = self.config.brake_light_share
         lit = True if share > 0 and self.np_random.random() < share else None
@@ -301,7 +324,10 @@ class ACCEnv(gym.Env):
 
     def _info(self, terms: dict[str, float] | None) -> dict[str, Any]:
         world = self.world
+        frames = self.config.shield_frames
+        view = {} if frames == 1 else {"shield_view": self.shield_view(frames)}
         return {
+            **view,
             "gap": world.time_gap,
             "zone": world.zone.label,
             "collision": world.collided,

@@ -13,7 +13,7 @@ from dqn_btom import presets
 from dqn_btom.controllers import ConstantTimeGapController, DiscreteClassicalACC
 from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET, ACCConfig, ACCEnv
 from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig
-from dqn_btom.envs.shield_perception import ShieldPerception
+from dqn_btom.envs.shield_perception import VIEW, ShieldPerception, with_view, without_view
 
 
 class ContinuousClassicalACC:
@@ -90,14 +90,14 @@ class PerceivingAgent:
         self.agent, self.perception = agent, perception
 
     def q_and_aux(self, obs: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
-        q_values, _ = self.agent.q_and_aux(obs)  # the agent's own fast path for one observation
-        return q_values, self._affordances(*self.perception.read([obs["image"]])[0])
+        q_values, _ = self.agent.q_and_aux(without_view(obs))  # the agent's own fast path for one observation
+        return q_values, self._affordances(*self.perception.read_observations([obs])[0])
 
     def q_and_aux_many(
         self, observations: Sequence[Mapping[str, Any]]
     ) -> list[tuple[np.ndarray, np.ndarray]]:
-        answers = self.agent.q_and_aux_many(observations)
-        readings = self.perception.read([obs["image"] for obs in observations])
+        answers = self.agent.q_and_aux_many([without_view(obs) for obs in observations])
+        readings = self.perception.read_observations(observations)
         return [(q, self._affordances(*seen)) for (q, _), seen in zip(answers, readings, strict=True)]
 
     def _affordances(self, distance: float, lights: bool | None) -> np.ndarray:
@@ -107,17 +107,23 @@ class PerceivingAgent:
         return aux
 
     def act(self, obs: Mapping[str, Any], eval_mode: bool = True) -> int:
-        return self.agent.act(obs, eval_mode=eval_mode)
+        return self.agent.act(without_view(obs), eval_mode=eval_mode)
 
 
 def perceiving(
-    agent: Any, checkpoint_path: str | Path, config: ACCConfig
+    agent: Any, checkpoint_path: str | Path, config: ACCConfig, frames: int = 1
 ) -> tuple[Any, ShieldPerception | None]:
     """What a shield on ``agent`` (the ACC of ``checkpoint_path``) reads through: a
-    :class:`PerceivingAgent` on the perception trained in its run, checked against ``config``, or the
-    agent itself (its affordance head) where the run has none; and that perception."""
-    perception = ShieldPerception.beside(checkpoint_path)
+    :class:`PerceivingAgent` on the perception trained in its run, reading ``frames`` frames at a time,
+    checked against ``config``, or the agent itself (its affordance head) where the run has none; and
+    that perception."""
+    perception = ShieldPerception.beside(checkpoint_path, frames)
     if perception is None:
+        if frames > 1:
+            raise ValueError(
+                f"acc_shield.frames={frames} needs the shield's own perception, and {checkpoint_path}'s run "
+                "has none (experiment.perception_frames > 0 trains one)"
+            )
         return agent, None
     perception.check_fits(config, f"beside {checkpoint_path}")
     return PerceivingAgent(agent, perception), perception
@@ -161,12 +167,16 @@ class ShieldedACC:
         self.check, self.ticks = checks(config, shield)
         period = config.decision_period
         bound = shield.error if error is None else lambda d: max(shield.error(d), error(d))
-        self.shield = PerceivedDistanceShield(config.accelerations, period, shield, self.check, bound)
+        lag = (shield.frames - 1) / 2 * config.world.dynamics.dt  # the frames' middle instant, before now
+        self.shield = PerceivedDistanceShield(config.accelerations, period, shield, self.check, bound, lag)
+        self.frames = shield.frames
         self._tick, self._held, self._time = 0, 0, None
 
     def env_config(self, config: ACCConfig) -> ACCConfig:
-        """``config`` (the ACC's own) with a step per check: the env this ACC drives through its shield."""
-        return replace(config, decision_period=self.check, max_steps=config.max_steps * self.ticks)
+        """``config`` (the ACC's own) with a step per check, its info carrying the frames the shield
+        reads: the env this ACC drives through its shield."""
+        steps = config.max_steps * self.ticks
+        return replace(config, decision_period=self.check, max_steps=steps, shield_frames=self.frames)
 
     def reset(self) -> None:
         self.shield.reset()
@@ -216,7 +226,8 @@ class ShieldedACC:
         return True if reading > LIT_ABOVE else False if reading < DARK_BELOW else None
 
     def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
-        return self.act(obs, float(info["time"]))
+        seen = {**obs, VIEW: info[VIEW]} if VIEW in info else obs  # the env of :meth:`env_config`
+        return self.act(seen, float(info["time"]))
 
 
 class RuledClassicalACC:
@@ -293,7 +304,9 @@ class LearnedACC:
         # the shield reads the perception trained in the ACC's run where there is one, else the ACC's head
         self.sees, self.perception = self.agent, None  # what the shield reads through
         if shield.enabled:
-            self.sees, self.perception = perceiving(self.agent, checkpoint_path, acc_env.config)
+            seen = perceiving(self.agent, checkpoint_path, acc_env.config, shield.frames)
+            self.sees, self.perception = seen
+            acc_env.world.remember(shield.frames - 1)  # the frames before each decision, for the shield
         self.shielded = (
             ShieldedACC(self.sees, acc_env.config, shield, self.error_bound) if shield.enabled else None
         )
@@ -340,6 +353,7 @@ class LearnedACC:
             if self.shielded is None:
                 action = self._decider.act(obs, eval_mode=True)
             else:
+                obs = with_view(obs, acc_env, self.shielded.frames)
                 action = self.shielded.act(obs, acc_env.world.time)
             self._accel = self._accelerations[action]
         self._steps += 1

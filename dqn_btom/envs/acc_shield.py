@@ -28,6 +28,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+MAX_FRAMES = 4  # the most frames a shield's reading averages: its perception's bound is measured up to it
+
 
 @dataclass(frozen=True)
 class ShieldConfig:
@@ -48,7 +50,10 @@ class ShieldConfig:
     and checks the action held — the Q-network still decides once per period, but a hold the shield may
     cut short commits the ego for ``check_every`` only, the rule's reaction time (at 0.5 s the ACC's
     perception is not good enough for it: docs/notebook/learned_acc.md, "A shield that checks twice a
-    period")."""
+    period"). ``frames``: the dashcam frames each check's distance is read from, the newest and those of
+    the physics steps just before it, each moved to the newest one's instant by the ego's odometry and
+    averaged, which takes most of one frame's sensor noise off (docs/reference/shield.md, A2); the
+    perception's bound is the one measured for that many frames."""
 
     enabled: bool = True
     lead_brake: float = 3.0
@@ -64,6 +69,7 @@ class ShieldConfig:
     resume: float = 3.0
     resume_unsure: float = 25.0
     check_every: float = 1.0
+    frames: int = 1
 
     def error(self, distance: float) -> float:
         """The most a perceived ``distance`` may be off (m): ``distance_error``, and beyond ``error_from``
@@ -71,10 +77,13 @@ class ShieldConfig:
         return self.distance_error + self.error_growth * max(distance - self.error_from, 0.0)
 
     def __post_init__(self) -> None:
-        for key in [f.name for f in fields(self) if f.name != "enabled"]:
+        for key in [f.name for f in fields(self) if f.name not in ("enabled", "frames")]:
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"acc shield {key} must be a finite number > 0, got {value}")
+        frames = self.frames
+        if isinstance(frames, bool) or not isinstance(frames, int) or not 1 <= frames <= MAX_FRAMES:
+            raise ValueError(f"acc shield frames must be an integer in [1, {MAX_FRAMES}], got {frames!r}")
 
 
 _HORIZON_STEP = 0.05  # s between the instants the worst case's gap is checked at
@@ -126,10 +135,14 @@ class PerceivedDistanceShield:
         config: ShieldConfig,
         check: float | None = None,
         error: Callable[[float], float] | None = None,
+        lag: float = 0.0,
     ) -> None:
         """``period``: the ACC's decision period, which the lead's speed is measured over; ``check``: the
         time between the frames it is given and the hold it checks (the period by default); ``error``: the
-        most a perceived distance may be off, by distance (``config.error`` by default)."""
+        most a perceived distance may be off, by distance (``config.error`` by default); ``lag`` (s): how
+        long before each check the lead stood where it is read (a reading averaged over frames before
+        the check places the lead where it was at their middle instant)."""
+        self.lag = float(lag)
         self.accelerations = np.asarray(accelerations, dtype=np.float64)
         self.period, self.config = float(period), config
         self.error = config.error if error is None else error
@@ -234,7 +247,7 @@ class PerceivedDistanceShield:
             self._speed, self._positions, self._dark, self._lit = speed, [perceived], [dark], [lit]
             self._errors = [self.error(perceived)]
             self._lead_speed, self._bound = speed, speed
-            return max(perceived - self._errors[0], 0.0), speed
+            return max(perceived - self._errors[0], 0.0) + self._since(speed), speed
         self._odometry += (self._speed + speed) / 2 * check
         self._speed = speed
         position = self._capped(perceived, brake_lights)
@@ -261,17 +274,24 @@ class PerceivedDistanceShield:
         # two frames a period apart react to a lead that began to brake; three, two periods apart, are
         # not fooled by one frame read far: behind a lead that may brake the bound is the lower of both
         bounds = [
-            rate - (errors[-1] + errors[-1 - e]) / (k * unit) - slowing * k * unit / 2
+            rate - (errors[-1] + errors[-1 - e]) / (k * unit) - slowing * (k * unit / 2 + self.lag)
             for rate, k, e in zip(rates, spans, ends, strict=True)
         ]
         bound = min(bounds) if braking else bounds[0] if unsure else bounds[-1]
         trusted = position - self._odometry - error
         first_lit = self._lit[-1] and not any(self._lit[-min(t + 1, len(p)) : -1])
         if first_lit:  # the first frame that shows the lights: no more than braking from the last bound
-            travel, _ = _travel(self._bound, -c.lead_brake, check)  # allows since the last frame
+            # (a reading ``lag`` before its check: the lead may have sped up to the last bound since)
+            earlier = max(self._bound - c.lead_accel * self.lag, 0.0)
+            travel, _ = _travel(earlier, -c.lead_brake, check)  # allows since the last frame
             reckoned = p[-2] - errors[-2] + travel - self._odometry
             bound, trusted = min(bound, self._bound - c.lead_brake * check), min(trusted, reckoned)
         elif braking:  # while it brakes it slows no more than ``lead_brake`` from the last bound
             bound = max(bound, self._bound - c.lead_brake * check)
         self._bound = max(bound, 0.0)
-        return max(trusted, 0.0), self._bound
+        return max(trusted, 0.0) + self._since(self._bound), self._bound
+
+    def _since(self, bound: float) -> float:
+        """How far a lead read ``lag`` s before the check has driven on since, at least: no slower than
+        its speed's lower bound now less ``lead_accel`` over the lag (it may have sped up to it)."""
+        return max(bound - self.config.lead_accel * self.lag, 0.0) * self.lag

@@ -20,6 +20,7 @@ from dqn_btom import presets
 from dqn_btom.dqn import checkpoint
 from dqn_btom.dqn.probe import ImageProbe, ProbeTraining
 from dqn_btom.envs import ACCConfig
+from dqn_btom.envs.acc_shield import MAX_FRAMES
 from dqn_btom.envs.shield_perception import LIT_PROBABILITY, PERCEPTION_FILE, ShieldPerception
 from dqn_btom.world import World
 
@@ -90,14 +91,6 @@ def measure(probe: ImageProbe, images: np.ndarray, truth: np.ndarray, lit: np.nd
     error = np.abs(perceived - truth)
     edges = np.array(BAND_EDGES)
     highs = [*edges[1:-1], np.inf]  # the farthest band holds every frame perceived beyond it
-    worst = []
-    for lo, hi in zip(edges[:-1], highs, strict=True):
-        band = (perceived >= lo) & (perceived < hi)
-        worst.append(float(error[band].max()) if band.sum() >= MIN_FRAMES else np.inf)
-    worst = [w if np.isfinite(w) else float(error.max()) for w in worst]
-    bounds = [float(b) for b in np.maximum.accumulate(worst)]
-    growth = max((bounds[-1] - bounds[-2]) / (edges[-2] - edges[-3]), 0.0)
-    knots = [float(k) for k in edges[:-1]]
     dark_below = min(float(p[lit].min(initial=1.0)) / 2, DARK_CAP)
     by_band = {}
     for lo, hi in zip(edges[:-1], highs, strict=True):
@@ -115,8 +108,68 @@ def measure(probe: ImageProbe, images: np.ndarray, truth: np.ndarray, lit: np.nd
             "dark_read_dark": float(np.mean(p[off] < dark_below)) if off.any() else None,
             "dark_read_lit": float(np.mean(p[off] > LIT_PROBABILITY)) if off.any() else None,
         }
-    bound = {"knots": knots, "bounds": bounds, "growth": float(growth)}
-    return {"error": bound, "dark_below": dark_below, "by_true_distance": by_band}
+    return {"error": error_bound(perceived, error), "dark_below": dark_below, "by_true_distance": by_band}
+
+
+def error_bound(perceived: np.ndarray, error: np.ndarray) -> dict[str, Any]:
+    """The bound by perceived distance: at each band's near edge the largest ``error`` of any reading
+    perceived in that band or nearer (a band with fewer than ``MIN_FRAMES``: the largest of all)."""
+    edges = np.array(BAND_EDGES)
+    highs = [*edges[1:-1], np.inf]  # the farthest band holds every reading beyond it
+    worst = []
+    for lo, hi in zip(edges[:-1], highs, strict=True):
+        band = (perceived >= lo) & (perceived < hi)
+        worst.append(float(error[band].max()) if band.sum() >= MIN_FRAMES else np.inf)
+    worst = [w if np.isfinite(w) else float(error.max()) for w in worst]
+    bounds = [float(b) for b in np.maximum.accumulate(worst)]
+    growth = max((bounds[-1] - bounds[-2]) / (edges[-2] - edges[-3]), 0.0)
+    return {"knots": [float(k) for k in edges[:-1]], "bounds": bounds, "growth": float(growth)}
+
+
+def render_views(
+    config: ACCConfig, count: int, seed: int, nearest: float, farthest: float, frames: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``count`` views of ``frames`` consecutive physics steps each, oldest first, as a shield reading
+    several frames gets them (ACCEnv.shield_view): the lead ``nearest`` to ``farthest`` m ahead at the
+    newest, ego and lead each at a speed of their own (0 to the world's top speed); the images
+    (count, frames, H, W, 3), the true distance at each frame and the ego's travel since it (m)."""
+    world = World(config.world)
+    camera, dt, top = world.camera.config, config.world.dynamics.dt, config.world.dynamics.max_speed
+    rng = np.random.default_rng(seed)
+    newest = np.exp(rng.uniform(np.log(nearest), np.log(farthest), count))
+    ego_speed, lead_speed = rng.uniform(0.0, top, count), rng.uniform(0.0, top, count)
+    lit = rng.random(count) < 0.5
+    offsets = rng.uniform(0.0, camera.dash_period, count)
+    back = (frames - 1 - np.arange(frames))[None, :] * dt
+    distances = newest[:, None] - (lead_speed - ego_speed)[:, None] * back
+    # a view that would have the lead outside the range the perception learnt (or behind the ego) before
+    # its newest frame drives at the lead's speed instead
+    outside = ((distances < nearest) | (distances > farthest)).any(axis=1)
+    ego_speed[outside] = lead_speed[outside]
+    travel = ego_speed[:, None] * back
+    distances[outside] = newest[outside, None]
+    images = np.empty((count, frames, camera.height, camera.width, 3), np.uint8)
+    for i in range(count):
+        for k in range(frames):
+            world.ego_position = float(offsets[i] - travel[i, k])
+            world.lead_position = world.ego_position + float(distances[i, k])
+            world.render(rng, out=images[i, k], brake_lights=bool(lit[i]))
+    return images, distances, travel
+
+
+def measure_frames(probe: ImageProbe, images: np.ndarray, distances: np.ndarray, travel: np.ndarray) -> dict:
+    """The error bound of a reading averaged over the last k frames of each view, for k = 2 to the
+    views' length: each frame's reading less the ego's travel since, averaged, against the same average
+    of the true distances (where the lead was over the frames, in front of the ego now)."""
+    count, frames = images.shape[:2]
+    values, _ = probe.predict(images.reshape(count * frames, *images.shape[2:]))
+    readings = np.exp(values[:, 0]).reshape(count, frames)
+    out = {}
+    for k in range(2, frames + 1):
+        perceived = (readings[:, -k:] - travel[:, -k:]).mean(axis=1)
+        truth = (distances[:, -k:] - travel[:, -k:]).mean(axis=1)
+        out[str(k)] = error_bound(perceived, np.abs(perceived - truth))
+    return out
 
 
 def train(config: ACCConfig, perception: PerceptionConfig, seed: int) -> tuple[ImageProbe, dict[str, Any]]:
@@ -129,9 +182,17 @@ def train(config: ACCConfig, perception: PerceptionConfig, seed: int) -> tuple[I
     del images
     test = render_frames(config, p.test_frames, seed + 1, p.nearest, p.farthest)
     record = measure(probe, *test)
+    del test
+    record["error_frames"] = measure_views(probe, config, p, seed)
     # no wall time in it: the file is keyed by content, and the same seed must give the same file
     record["trained"] = {"config": asdict(p), "seed": seed, "validation": scores}
     return probe, record
+
+
+def measure_views(probe: ImageProbe, config: ACCConfig, p: PerceptionConfig, seed: int) -> dict[str, Any]:
+    """:func:`measure_frames` on ``p.test_frames`` views of ``MAX_FRAMES`` frames of their own (seed + 3)."""
+    views = render_views(config, p.test_frames, seed + 3, p.nearest, p.farthest, MAX_FRAMES)
+    return measure_frames(probe, *views)
 
 
 def _scorer(images: np.ndarray, truth: np.ndarray, lit: np.ndarray) -> Callable[[ImageProbe], float]:
@@ -152,9 +213,36 @@ def ensure(config: ACCConfig, perception: PerceptionConfig, seed: int, checkpoin
     path = checkpoints / PERCEPTION_FILE
     wanted = {"config": asdict(perception), "seed": seed}
     if path.is_file():
-        trained = ShieldPerception.load(path).record.get("trained", {})
+        found = ShieldPerception.load(path)
+        trained = found.record.get("trained", {})
         if {k: trained.get(k) for k in wanted} == wanted:
+            if "error_frames" not in found.record:  # measured before readings of several frames: measure
+                record = {k: v for k, v in found.record.items() if k not in ("probe", "world")}
+                record["error_frames"] = measure_views(found.probe, config, perception, seed)
+                checkpoint.save(path, ShieldPerception.payload(found.probe, config, record))
             return path
     probe, record = train(config, perception, seed)
     checkpoint.save(path, ShieldPerception.payload(probe, config, record))
     return path
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m dqn_btom.pipeline.perception RUN...``: measure the perceptions of finished ACC runs
+    for readings of several frames where they were measured before that (nothing is retrained)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m dqn_btom.pipeline.perception", description=main.__doc__)
+    parser.add_argument("runs", nargs="+", type=Path, help="ACC run folders (with checkpoints/perception.pt)")
+    for run in parser.parse_args(argv).runs:
+        checkpoints = run / "checkpoints"
+        try:
+            trained = ShieldPerception.load(checkpoints / PERCEPTION_FILE).record["trained"]
+            config = ACCConfig.from_mapping(checkpoint.load(checkpoints / "best.pt")["env_config"])
+            ensure(config, PerceptionConfig(**trained["config"]), int(trained["seed"]), checkpoints)
+        except (ValueError, KeyError, TypeError, FileNotFoundError) as error:
+            parser.exit(2, f"python -m dqn_btom.pipeline.perception: error: {run}: {error}\n")
+        print(f"{run}: measured for 1-{MAX_FRAMES} frames a reading")
+
+
+if __name__ == "__main__":
+    main()

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -27,7 +27,8 @@ from dqn_btom.controllers import DiscreteClassicalACC
 from dqn_btom.envs import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import ShieldedACC, checks
 from dqn_btom.envs.acc_shield import ShieldConfig, worst_case_gaps
-from dqn_btom.world import LeadProfile
+from dqn_btom.envs.shield_perception import with_view
+from dqn_btom.world import LeadProfile, World
 
 FLOOR_SHARE = 0.5  # drives at the set gap's floor
 SPEED_SPREAD = (0.9, 1.1)  # the ego starts at this times the lead's speed: closing in or falling back
@@ -110,6 +111,7 @@ class Driver(Protocol):
     """Chooses the next action of every live drive at a decision."""
 
     looks: bool  # whether it reads the dashcam (else no frame is rendered for it)
+    frames: int  # the frames of the physics steps up to each decision it reads (1, or absent: the newest)
     period: float  # s between its decisions
 
     def reset(self, count: int) -> None: ...
@@ -136,7 +138,7 @@ class ShieldedLearnedACC:
         bound of its perception (its ``error_bound``)."""
         self.agent, self.config, self.shield = agent, config, shield or ShieldConfig()
         self.error = error
-        self.period, _ = checks(config, self.shield)
+        (self.period, _), self.frames = checks(config, self.shield), self.shield.frames
         self._shields: list[ShieldedACC] = []
 
     @classmethod
@@ -150,7 +152,7 @@ class ShieldedLearnedACC:
     def decide(
         self, envs: Sequence[ACCEnv], slots: Sequence[int], records: Sequence[DriveRecord]
     ) -> list[int]:
-        observations = [envs[i].observation() for i in slots]
+        observations = [with_view(envs[i].observation(), envs[i], self.frames) for i in slots]
         answers = self.agent.q_and_aux_many(observations)
         actions = []
         for i, obs, (q_values, aux) in zip(slots, observations, answers, strict=True):
@@ -158,9 +160,9 @@ class ShieldedLearnedACC:
             actions.append(shielded.decide(q_values, aux, float(obs["speed"][0]), envs[i].world.time))
             records[i].interventions += shielded.shield.interventions - before
             world, record = envs[i].world, records[i]
-            perceived = ShieldedACC.perceived_distance(aux)
-            record.perception_errors.append(perceived - world.distance)
-            record.true_distances.append(world.distance)
+            perceived, truth = ShieldedACC.perceived_distance(aux), _read_truth(world, self.frames)
+            record.perception_errors.append(perceived - truth)
+            record.true_distances.append(truth)
             record.assumed_errors.append(shielded.shield.error(perceived))
             seen = ShieldedACC.brake_lights(aux)  # the drives render the lights as the lead brakes
             record.braking_frames += world.lead_braking
@@ -171,11 +173,17 @@ class ShieldedLearnedACC:
         return actions
 
 
+def _read_truth(world: World, frames: int) -> float:
+    """What a reading of the last ``frames`` frames estimates: where the lead was over them, from now."""
+    ahead = [d - (world.ego_position - ego) for d, ego, _ in map(world.recent, range(1, frames))]
+    return float(np.mean([*ahead, world.distance]))
+
+
 class ClassicalOnActions:
     """The true-state constant-time-gap controller on the ACC's own discrete actions and period; each
     decision is also checked against the shield's rule on the true state (``unsafe_by_bound``)."""
 
-    looks = False
+    looks, frames = False, 1
 
     def __init__(self, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
         self.policy = DiscreteClassicalACC(config.accelerations, period=config.decision_period)
@@ -244,6 +252,7 @@ def run_drives(
 ) -> list[DriveRecord]:
     """Every start driven for ``config.time_limit`` seconds (or to a collision), ``batch`` at a time, the
     driver asked every ``driver.period`` seconds."""
+    config = replace(config, shield_frames=getattr(driver, "frames", 1))  # absent: the newest frame only
     envs = [ACCEnv(config) for _ in range(min(batch, len(starts)))]
     steps = round(driver.period / config.world.dynamics.dt)
     decisions = math.ceil(config.time_limit / driver.period - 1e-9)

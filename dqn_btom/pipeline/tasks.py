@@ -13,6 +13,7 @@ import gymnasium as gym
 from dqn_btom.dqn import DQNAgent
 from dqn_btom.envs import ACCAConfig, ACCAEnv, ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import ShieldedACC, perceiving
+from dqn_btom.envs.acc_shield import ShieldConfig
 from dqn_btom.pipeline.evaluate import (
     Policy,
     acc_metrics,
@@ -115,10 +116,11 @@ def _learned_acc_driving(
     """:func:`acc_driving` of a trained ACC, through a shield reading the perception trained beside it
     in ``checkpoints`` (else its own affordance head, where it has one)."""
     greedy = lambda obs, _info: agent.act(obs, eval_mode=True)  # noqa: E731
-    sees, perception = perceiving(agent, checkpoints / "best.pt", config)
+    shield = ShieldConfig()  # the ACCA's (acca.acc_shield's default)
+    sees, perception = perceiving(agent, checkpoints / "best.pt", config, shield.frames)
     shielded = None
     if ShieldedACC.fits(sees):
-        shielded = ShieldedACC(sees, config, error=None if perception is None else perception.error)
+        shielded = ShieldedACC(sees, config, shield, None if perception is None else perception.error)
     return acc_driving(config, greedy, episodes, seed, shielded)
 
 

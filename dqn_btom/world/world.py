@@ -6,6 +6,7 @@ The ACC and the ACCA environments both drive this class; it holds no reward and 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -67,7 +68,17 @@ class World:
         self.dynamics = self.config.dynamics
         self.zones = self.config.zones
         self.camera = Camera(self.config.camera, self.weather)
+        self._recent: deque[tuple[float, float, bool]] | None = None
         self.reset()
+
+    def remember(self, steps: int) -> None:
+        """Keep the states of the last ``steps`` physics steps (distance, ego position, brake lights), so
+        that their dashcam frames can be rendered afterwards (:meth:`render_recent`): a camera films every
+        step, while a policy reads one frame a decision. Takes effect from the next :meth:`reset`."""
+        if steps < 0:
+            raise ValueError(f"steps must be >= 0, got {steps}")
+        kept = 0 if self._recent is None else self._recent.maxlen or 0
+        self._recent = deque(maxlen=max(kept, steps)) if max(kept, steps) else None
 
     def reset(
         self, ego_speed: float | None = None, initial_distance: float | None = None, start_time: float = 0.0
@@ -92,12 +103,20 @@ class World:
         self.lead_speed = lead_speed
         self.lead_accel = 0.0
         self.collided = False
+        if self._recent is not None:  # before the drive, both drove at their starting speeds
+            dt, steps = self.dynamics.dt, self._recent.maxlen or 0
+            for back in range(steps, 0, -1):
+                ego = self.ego_position - self.ego_speed * back * dt
+                lead = self.lead_position - self.lead_speed * back * dt
+                self._recent.append((max(lead - ego, 0.3), ego, False))
 
     def step(self, ego_accel: float) -> None:
         """Advance one physics step with the ego's commanded acceleration (clipped to its limits)."""
         dyn = self.dynamics
         accel = min(max(ego_accel, dyn.accel_min), dyn.accel_max)
         lead_accel = self.lead.acceleration(self.time, self.lead_speed, dyn.dt)
+        if self._recent is not None:
+            self._recent.append((self.distance, self.ego_position, self.lead_braking))
         self.ego_position, self.ego_speed = integrate(
             self.ego_position, self.ego_speed, accel, dyn.dt, dyn.max_speed
         )
@@ -147,3 +166,18 @@ class World:
         the lead's brake lights whatever it does (None: lit while it brakes)."""
         lit = self.lead_braking if brake_lights is None else brake_lights
         return self.camera.render(self.distance, self.ego_position, lit, rng, out)
+
+    def render_recent(
+        self, back: int, rng: np.random.Generator | None = None, out: np.ndarray | None = None
+    ) -> tuple[np.ndarray, float]:
+        """The dashcam frame of the state ``back`` physics steps ago (1 to :meth:`remember`'s ``steps``),
+        its brake lights lit as the lead braked then, and the ego's travel since (m)."""
+        distance, ego, lit = self.recent(back)
+        return self.camera.render(distance, ego, lit, rng, out), self.ego_position - ego
+
+    def recent(self, back: int) -> tuple[float, float, bool]:
+        """The state ``back`` physics steps ago: distance, ego position, whether the lead braked."""
+        if self._recent is None or not 1 <= back <= len(self._recent):
+            kept = 0 if self._recent is None else len(self._recent)
+            raise ValueError(f"the world remembers {kept} past steps, not {back}")
+        return self._recent[-back]

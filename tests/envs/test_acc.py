@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -5,6 +7,7 @@ from gymnasium.utils.env_checker import check_env
 
 import dqn_btom  # noqa: F401  (registers the envs)
 from dqn_btom.envs import ACC_ID, ACCConfig, ACCEnv
+from dqn_btom.world import WorldConfig
 
 HOLD = ACCConfig().accelerations.index(0.0)  # the action that holds speed
 FULL_THROTTLE = len(ACCConfig().accelerations) - 1
@@ -240,3 +243,28 @@ def test_lead_speed_range_draws_the_leads_speed_per_episode_and_refuses_a_bad_ra
     for bad in [(0.0, 5.0), (9.0, 6.0), (5.0, 1e3)]:
         with pytest.raises(ValueError, match="acc.lead_speed_range must satisfy"):
             ACCConfig(lead_speed_range=bad)
+
+
+def test_a_shield_reading_several_frames_gets_those_of_the_last_steps_and_the_acc_its_own_frames():
+    small = ACCConfig(world=WorldConfig(lead="sinusoidal"), set_gap=2.0)
+    one, four = ACCEnv(small), ACCEnv(replace(small, shield_frames=4))
+    (obs1, info1), (obs4, info4) = one.reset(seed=3), four.reset(seed=3)
+    assert "shield_view" not in info1
+    for _ in range(3):
+        obs1, *_, info1 = one.step(HOLD)
+        obs4, *_, info4 = four.step(HOLD)
+        # the shield's frames draw their noise from a stream of their own: the ACC's drive is the same
+        np.testing.assert_array_equal(obs1["image"], obs4["image"])
+        frames, travel = info4["shield_view"]
+        assert frames.shape == (4, *obs4["image"].shape)
+        np.testing.assert_array_equal(frames[-1], obs4["image"])
+        dt = small.world.dynamics.dt
+        assert travel == pytest.approx([3 * dt * info4["ego_speed"], 2 * dt * info4["ego_speed"],
+                                        dt * info4["ego_speed"], 0.0], rel=0.02)  # fmt: skip
+        assert not np.array_equal(frames[0], frames[-1])
+
+
+@pytest.mark.parametrize("frames", [0, 21])
+def test_a_shield_view_longer_than_a_decision_or_empty_is_refused(frames):
+    with pytest.raises(ValueError, match="acc.shield_frames must lie in \\[1, 20\\]"):
+        ACCConfig(shield_frames=frames)

@@ -179,3 +179,40 @@ def test_after_a_driver_hands_back_the_learned_acc_decides_at_once_on_a_fresh_fr
     assert len(seen) == 2
     env.world.step(acc.acceleration(env))
     assert len(seen) == 3 and not np.array_equal(seen[-1][..., :3], seen[-1][..., 3:])
+
+
+def test_a_shield_reading_four_frames_gets_the_last_four_steps_at_every_decision_inside_the_acca_loop(
+    tmp_path,
+):
+    from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, checkpoint, train
+    from dqn_btom.dqn.probe import ImageProbe
+    from dqn_btom.envs.acc_policies import LearnedACC
+    from dqn_btom.envs.shield_perception import PERCEPTION_FILE, ShieldPerception
+
+    train(
+        lambda: ACCEnv(CONFIG),
+        DQNConfig(batch_size=4, learning_starts=20, network=NetworkConfig(width=8), aux_weight=0.1),
+        TrainConfig(total_timesteps=40, eval_episodes=1, threads=1),
+        tmp_path,
+    )
+    bound = {"knots": [0.0, 30.0], "bounds": [0.2, 1.0], "growth": 0.1}
+    record = {"error": bound, "dark_below": 0.02, "error_frames": {str(k): bound for k in (2, 3, 4)}}
+    probe = ImageProbe((16, 32, 3), regressed=1, labels=1, network=NetworkConfig(width=8))
+    path = tmp_path / "checkpoints" / PERCEPTION_FILE
+    checkpoint.save(path, ShieldPerception.payload(probe, CONFIG, record))
+    env = ACCEnv(CONFIG)
+    acc = LearnedACC(str(tmp_path / "checkpoints" / "last.pt"), env, shield=ShieldConfig(frames=4))
+    env.reset(seed=0)  # the world remembers its last three steps from here on
+    views = []
+    original = acc.perception.read_views
+    acc.perception.read_views = lambda seen: views.extend(seen) or original(seen)
+    steps = round(CONFIG.decision_period / CONFIG.world.dynamics.dt)
+    for _ in range(2 * steps):
+        env.world.step(acc.acceleration(env))
+    assert len(views) == 2
+    frames, travel = views[-1]
+    assert frames.shape == (4, 16, 32, 3) and travel[-1] == 0.0 and np.all(np.diff(travel) <= 0)
+    assert acc.shielded.shield.lag == pytest.approx(1.5 * CONFIG.world.dynamics.dt)
+    with pytest.raises(ValueError, match="acc_shield.frames=4 needs the shield's own perception"):
+        path.unlink()
+        LearnedACC(str(tmp_path / "checkpoints" / "last.pt"), env, shield=ShieldConfig(frames=4))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dqn_btom.envs import ACCConfig, ACCEnv
-from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig, worst_case_gaps
+from dqn_btom.envs.acc_shield import MAX_FRAMES, PerceivedDistanceShield, ShieldConfig, worst_case_gaps
 from dqn_btom.world import CameraConfig, WorldConfig
 
 ACTIONS = ACCConfig().accelerations
@@ -146,7 +146,7 @@ def test_a_distance_that_opens_faster_than_a_lead_can_pull_away_is_capped():
     assert trusted < 10.0 + 1.0 + 2 * ShieldConfig().distance_error and lead_speed < 2.0
 
 
-@pytest.mark.parametrize("key", [f.name for f in fields(ShieldConfig) if f.name != "enabled"])
+@pytest.mark.parametrize("key", [f.name for f in fields(ShieldConfig) if f.name not in ("enabled", "frames")])
 @pytest.mark.parametrize("value", [math.nan, math.inf, 0.0, -1.0])
 def test_bad_shield_settings_fail_in_one_line(key, value):
     with pytest.raises(ValueError, match=f"acc shield {key} must be a finite number > 0"):
@@ -182,3 +182,31 @@ def test_where_the_image_cannot_tell_the_lights_a_stopped_ego_drives_on_once_the
     assert not stopped_then(pulling_away[:4], None)  # trusted (capped as it opens) below resume_unsure
     assert not stopped_then([8.0, 9.0, 10.5, 12.0, 13.0, 14.5], None)  # growing, but slower than crawl
     assert not stopped_then([7.0, 30.0, 31.0, 30.5, 31.5, 30.0], None)  # read far at once, then standing
+
+
+@pytest.mark.parametrize("frames", [0, MAX_FRAMES + 1, 2.0, True, "2"])
+def test_a_shield_reads_a_whole_number_of_frames_it_has_a_bound_for(frames):
+    with pytest.raises(ValueError, match=f"acc shield frames must be an integer in \\[1, {MAX_FRAMES}\\]"):
+        ShieldConfig(frames=frames)
+
+
+def test_a_reading_that_places_the_lead_earlier_than_now_bounds_its_speed_lower():
+    # the same readings: averaged over frames before the check, the lead stood there ``lag`` s ago and
+    # may have braked since, so the bound on its speed now is lower by the lead's braking over the lag
+    now = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig())
+    earlier = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig(), lag=0.075)
+    for distance in (20.0, 19.0, 18.0):
+        _, bound_now = now.estimate(distance, 8.0, None)
+        _, bound_earlier = earlier.estimate(distance, 8.0, None)
+    assert bound_earlier == pytest.approx(bound_now - ShieldConfig().lead_brake * 0.075)
+
+
+def test_a_lead_read_before_the_check_is_trusted_to_have_driven_on_no_faster_than_its_bound_allows():
+    now = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig())
+    earlier = PerceivedDistanceShield(ACTIONS, 1.0, ShieldConfig(), lag=0.075)
+    for distance in (20.0, 20.0, 20.0):  # a lead at the ego's 8 m/s, its lights dark
+        trusted_now, _ = now.estimate(distance, 8.0, False)
+        trusted_earlier, bound = earlier.estimate(distance, 8.0, False)
+    assert bound > 1.0
+    driven_on = (bound - ShieldConfig().lead_accel * 0.075) * 0.075
+    assert trusted_earlier == pytest.approx(trusted_now + driven_on)

@@ -11,7 +11,7 @@ from dqn_btom.dqn import NetworkConfig, checkpoint
 from dqn_btom.dqn.probe import ImageProbe
 from dqn_btom.envs import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import PerceivingAgent, ShieldedACC
-from dqn_btom.envs.shield_perception import LIT_PROBABILITY, ErrorBound, ShieldPerception
+from dqn_btom.envs.shield_perception import LIT_PROBABILITY, VIEW, ErrorBound, ShieldPerception
 from dqn_btom.world import CameraConfig, WorldConfig
 
 CONFIG = ACCConfig(world=WorldConfig(camera=CameraConfig(height=16, width=32)), set_gap_range=(1.2, 3.0))
@@ -102,3 +102,34 @@ def test_a_perception_checkpoint_comes_back_whole_and_one_of_another_kind_is_ref
     torch.save({"not": "ours"}, tmp_path / "foreign.pt")
     with pytest.raises(ValueError, match="not a dqn_btom checkpoint"):
         ShieldPerception.load(tmp_path / "foreign.pt")
+
+
+def _reading(perception: ShieldPerception, monkeypatch, readings: list[float], lit: list[float]) -> None:
+    values, probabilities = np.log(np.array(readings))[:, None], np.array(lit)[:, None]
+    monkeypatch.setattr(perception.probe, "predict", lambda frames: (values[: len(frames)], probabilities))
+
+
+def test_a_reading_of_several_frames_averages_them_each_moved_to_now_and_takes_the_newest_lights(monkeypatch):
+    record = {**RECORD, "error_frames": {"4": {"knots": [0.0, 30.0], "bounds": [0.1, 0.5], "growth": 0.1}}}
+    probe = ImageProbe((16, 32, 3), regressed=1, labels=1, network=NetworkConfig(width=8))
+    perception = ShieldPerception(probe, ShieldPerception.payload(probe, CONFIG, record)["perception"], 4)
+    assert perception.error(30.0) == pytest.approx(0.5)  # the bound measured for four frames
+    # the ego drove 1.2 m over the four frames (0.4 m a step); each read 0.2 m off, by turns
+    _reading(perception, monkeypatch, [21.4, 20.6, 20.6, 19.8], [0.5, 0.5, 0.5, LIT_PROBABILITY + 0.1])
+    frames = np.zeros((4, 16, 32, 3), np.uint8)
+    ((distance, lights),) = perception.read_views([(frames, np.array([1.2, 0.8, 0.4, 0.0]))])
+    assert distance == pytest.approx(20.0) and lights is True
+    with pytest.raises(ValueError, match="a shield reading 4 frames needs each observation's 'shield_view'"):
+        perception.read_observations([{"image": frames[0]}])
+    ((again, _),) = perception.read_observations([{"image": frames[0], VIEW: (frames, [1.2, 0.8, 0.4, 0])}])
+    assert again == pytest.approx(20.0)
+
+
+def test_a_perception_not_measured_for_that_many_frames_is_refused_in_one_line(tmp_path):
+    perception = _perception()
+    path = tmp_path / "perception.pt"
+    checkpoint.save(path, {"perception": perception.record})
+    with pytest.raises(
+        ValueError, match="measured for 1 frames a reading, not 3: python -m dqn_btom.pipeline.perception"
+    ):
+        ShieldPerception.load(path, frames=3)

@@ -3,13 +3,20 @@
 
 import numpy as np
 import pytest
+import torch
 
-from dqn_btom.dqn import NetworkConfig
+from dqn_btom.dqn import NetworkConfig, checkpoint
 from dqn_btom.dqn.probe import ImageProbe
 from dqn_btom.envs import ACCConfig
 from dqn_btom.envs.shield_perception import PERCEPTION_FILE, ShieldPerception
 from dqn_btom.pipeline import perception
-from dqn_btom.pipeline.perception import PerceptionConfig, measure, render_frames
+from dqn_btom.pipeline.perception import (
+    PerceptionConfig,
+    measure,
+    measure_frames,
+    render_frames,
+    render_views,
+)
 from dqn_btom.world import CameraConfig, WorldConfig
 
 CONFIG = ACCConfig(world=WorldConfig(camera=CameraConfig(height=16, width=32)), set_gap_range=(1.2, 3.0))
@@ -94,3 +101,54 @@ def test_an_acc_run_trains_one_once_and_again_only_for_another_config(tmp_path, 
 def test_a_perception_config_it_cannot_train_is_refused_in_one_line(changes, message):
     with pytest.raises(ValueError, match=message):
         PerceptionConfig(**changes)
+
+
+def test_the_views_are_consecutive_steps_with_the_lead_in_range_and_the_egos_travel_since_each():
+    images, distances, travel = render_views(CONFIG, 200, seed=0, nearest=0.5, farthest=70.0, frames=4)
+    assert images.shape == (200, 4, 16, 32, 3)
+    assert distances.min() >= 0.5 and distances.max() <= 70.0
+    dt, top = CONFIG.world.dynamics.dt, CONFIG.world.dynamics.max_speed
+    steps = -np.diff(travel, axis=1)  # the ego's travel in each step: its speed times dt, the same speed
+    assert np.allclose(steps, steps[:, :1]) and steps.min() >= 0 and steps.max() <= top * dt + 1e-9
+    assert np.all(travel[:, -1] == 0.0)
+    closing = np.diff(distances, axis=1)
+    assert (
+        np.allclose(closing, closing[:, :1]) and np.abs(closing).max() > 0.3
+    )  # leads at speeds of their own
+
+
+def test_averaging_frames_with_their_own_noise_narrows_the_bound_and_the_egos_travel_is_taken_off():
+    rng = np.random.default_rng(1)
+    count, frames = 4000, 4
+    newest = np.exp(rng.uniform(np.log(0.5), np.log(70.0), count))
+    travel = np.outer(rng.uniform(0, 15, count), [0.15, 0.1, 0.05, 0.0])
+    distances = newest[:, None] + 0.5 * travel  # a lead slower than the ego
+    noisy = distances + rng.normal(0, 0.3, distances.shape)
+    probe = Fixed(np.log(np.maximum(noisy, 0.01)).reshape(-1), np.zeros(count * frames))
+    bounds = measure_frames(probe, np.zeros((count, frames, 1)), distances, travel)
+    assert sorted(bounds) == ["2", "3", "4"]
+    at_10 = [dict(zip(bounds[k]["knots"], bounds[k]["bounds"], strict=True))[10.0] for k in ("2", "3", "4")]
+    assert at_10[0] > at_10[1] > at_10[2]  # iid noise: the more frames, the narrower
+    assert at_10[2] < 0.3 * 4 / 2 * 1.2  # about half of one frame's tail at four frames, no travel left in it
+
+
+def test_a_perception_measured_before_readings_of_several_frames_is_measured_again_not_retrained(
+    tmp_path, monkeypatch
+):
+    small = PerceptionConfig(frames=120, test_frames=120, epochs=1)
+    monkeypatch.setattr(
+        perception, "ImageProbe", lambda *a, **k: ImageProbe(*a, **k, network=NetworkConfig(width=8))
+    )
+    path = perception.ensure(CONFIG, small, 3, tmp_path)
+    trained = ShieldPerception.load(path)
+    assert sorted(trained.record["error_frames"]) == ["2", "3", "4"]
+    old = {k: v for k, v in trained.record.items() if k not in ("error_frames", "probe", "world")}
+    checkpoint.save(path, ShieldPerception.payload(trained.probe, CONFIG, old))
+    monkeypatch.setattr(perception, "train", lambda *a: pytest.fail("retrained"))
+    perception.ensure(CONFIG, small, 3, tmp_path)
+    again = ShieldPerception.load(path, frames=4)
+    assert again.record["error_frames"] == trained.record["error_frames"]
+    weights = zip(
+        again.probe.state()["weights"].values(), trained.probe.state()["weights"].values(), strict=True
+    )
+    assert all(torch.equal(a, b) for a, b in weights)

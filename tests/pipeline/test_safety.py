@@ -150,3 +150,17 @@ def test_the_error_a_decision_is_judged_against_is_the_one_its_shield_assumed_th
     (strict,) = run_drives(config, ShieldedLearnedACC(_Accelerates(), config), [start])
     assert strict.assumed_errors[0] == pytest.approx(0.3 + 0.2 * 10.0)  # the configured model at 25 m
     assert summarise([strict])["perception"]["beyond_bound"] > 0.5  # the lead falls far behind 25 m
+
+
+def test_a_reading_of_several_frames_is_scored_against_where_the_lead_was_over_them():
+    from dqn_btom.pipeline.safety import _read_truth
+    from dqn_btom.world import World
+
+    world = World()
+    world.remember(3)
+    world.reset(ego_speed=10.0, initial_distance=20.0)  # the lead at its profile's speed
+    for _ in range(5):
+        world.step(1.0)
+    ahead = [world.recent(b)[0] - (world.ego_position - world.recent(b)[1]) for b in (1, 2, 3)]
+    assert _read_truth(world, 4) == pytest.approx((sum(ahead) + world.distance) / 4)
+    assert _read_truth(world, 1) == world.distance

@@ -106,3 +106,34 @@ def test_world_config_from_plain_data_validates_nested_sections():
         WorldConfig.from_mapping({"camera": {"hieght": 36}})
     with pytest.raises(ValueError, match="unknown weather"):
         World(WorldConfig(weather="sandstorm"))
+
+
+def test_a_world_that_remembers_renders_the_frames_of_its_last_steps_as_they_were():
+    world = World(WorldConfig(lead="hard_braking"))
+    world.remember(3)
+    world.reset(ego_speed=10.0, initial_distance=20.0)
+    # before the drive both drove at their starting speeds: the ego 10 m/s, the lead its profile's
+    dt, lead_speed = world.dynamics.dt, world.lead_speed
+    frame, travel = world.render_recent(2)
+    assert travel == pytest.approx(2 * dt * 10.0)
+    expected = world.camera.render(20.0 - 2 * dt * (lead_speed - 10.0), -travel, False)
+    np.testing.assert_array_equal(frame, expected)
+    frames, positions = [], []
+    for _ in range(40):  # into the lead's braking: its lights come on in the remembered frames too
+        frames.append(world.render(np.random.default_rng(5)))
+        positions.append(world.ego_position)
+        world.step(0.0)
+    for back in (1, 2, 3):
+        seen, travel = world.render_recent(back, np.random.default_rng(5))
+        np.testing.assert_array_equal(seen, frames[-back])
+        assert travel == pytest.approx(world.ego_position - positions[-back])
+    with pytest.raises(ValueError, match="the world remembers 3 past steps, not 4"):
+        world.render_recent(4)
+
+
+def test_a_world_that_remembers_nothing_renders_no_past_frame():
+    world = World()
+    with pytest.raises(ValueError, match="the world remembers 0 past steps, not 1"):
+        world.render_recent(1)
+    with pytest.raises(ValueError, match="steps must be >= 0"):
+        world.remember(-1)
