@@ -74,7 +74,7 @@ CASES = [
         "--shield.margin: expected a finite number, got nan",
     ),
     (safety.main, ["--grid", PAPER_GRID, "--shield", "margn=1"], "margn"),
-    (safety.main, ["--grid", PAPER_GRID, "--shield", "frames=9"], "frames must be an integer in [1, 4]"),
+    (safety.main, ["--grid", PAPER_GRID, "--shield", "frames=9"], "a finite integer in [1, 4]"),
     # python -m dqn_btom.pipeline.perception
     (perception.main, ["nowhere"], "nowhere"),
     (safety.main, ["--grid", PAPER_GRID, "--leads", "nowhere"], "nowhere"),

@@ -81,9 +81,9 @@ class ShieldConfig:
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"acc shield {key} must be a finite number > 0, got {value}")
-        frames = self.frames
-        if isinstance(frames, bool) or not isinstance(frames, int) or not 1 <= frames <= MAX_FRAMES:
-            raise ValueError(f"acc shield frames must be an integer in [1, {MAX_FRAMES}], got {frames!r}")
+        frames, most = self.frames, MAX_FRAMES
+        if isinstance(frames, bool) or not isinstance(frames, int) or not 1 <= frames <= most:
+            raise ValueError(f"acc shield frames must be a finite integer in [1, {most}], got {frames!r}")
 
 
 _HORIZON_STEP = 0.05  # s between the instants the worst case's gap is checked at

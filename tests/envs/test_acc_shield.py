@@ -186,7 +186,7 @@ def test_where_the_image_cannot_tell_the_lights_a_stopped_ego_drives_on_once_the
 
 @pytest.mark.parametrize("frames", [0, MAX_FRAMES + 1, 2.0, True, "2"])
 def test_a_shield_reads_a_whole_number_of_frames_it_has_a_bound_for(frames):
-    with pytest.raises(ValueError, match=f"acc shield frames must be an integer in \\[1, {MAX_FRAMES}\\]"):
+    with pytest.raises(ValueError, match=f"shield frames must be a finite integer in \\[1, {MAX_FRAMES}\\]"):
         ShieldConfig(frames=frames)
 
 
