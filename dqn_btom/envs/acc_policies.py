@@ -13,7 +13,7 @@ from dqn_btom import presets
 from dqn_btom.controllers import ConstantTimeGapController, DiscreteClassicalACC
 from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET, ACCConfig, ACCEnv
 from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig
-from dqn_btom.envs.shield_perception import VIEW, ShieldPerception, with_view, without_view
+from dqn_btom.envs.shield_perception import ShieldPerception, seen_in, with_view, without_view
 
 
 class ContinuousClassicalACC:
@@ -226,8 +226,7 @@ class ShieldedACC:
         return True if reading > LIT_ABOVE else False if reading < DARK_BELOW else None
 
     def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
-        seen = {**obs, VIEW: info[VIEW]} if VIEW in info else obs  # the env of :meth:`env_config`
-        return self.act(seen, float(info["time"]))
+        return self.act(seen_in(obs, info), float(info["time"]))  # the env of :meth:`env_config`
 
 
 class RuledClassicalACC:

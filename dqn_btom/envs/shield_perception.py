@@ -140,6 +140,11 @@ def without_view(obs: Mapping[str, Any]) -> Mapping[str, Any]:
     return {k: v for k, v in obs.items() if k != VIEW} if VIEW in obs else obs
 
 
+def seen_in(obs: Mapping[str, Any], info: Mapping[str, Any]) -> Mapping[str, Any]:
+    """``obs`` with the shield's frames of its step's ``info`` where the env gave some (``shield_frames``)."""
+    return {**obs, VIEW: info[VIEW]} if VIEW in info else obs
+
+
 def with_view(obs: dict[str, Any], env: ACCEnv, frames: int) -> dict[str, Any]:
     """``obs`` with the last ``frames`` frames of ``env`` for a shield reading several (``VIEW``)."""
     if frames > 1:

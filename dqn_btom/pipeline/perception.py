@@ -130,8 +130,8 @@ def render_views(
     config: ACCConfig, count: int, seed: int, nearest: float, farthest: float, frames: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``count`` views of ``frames`` consecutive physics steps each, oldest first, as a shield reading
-    several frames gets them (ACCEnv.shield_view): the lead ``nearest`` to ``farthest`` m ahead at the
-    newest, ego and lead each at a speed of their own (0 to the world's top speed); the images
+    several frames gets them (ACCEnv.shield_view): the lead ``nearest`` to ``farthest`` m ahead at every
+    frame, ego and lead each at a speed of their own (0 to the world's top speed); the images
     (count, frames, H, W, 3), the true distance at each frame and the ego's travel since it (m)."""
     world = World(config.world)
     camera, dt, top = world.camera.config, config.world.dynamics.dt, config.world.dynamics.max_speed

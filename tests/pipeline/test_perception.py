@@ -127,9 +127,10 @@ def test_averaging_frames_with_their_own_noise_narrows_the_bound_and_the_egos_tr
     probe = Fixed(np.log(np.maximum(noisy, 0.01)).reshape(-1), np.zeros(count * frames))
     bounds = measure_frames(probe, np.zeros((count, frames, 1)), distances, travel)
     assert sorted(bounds) == ["2", "3", "4"]
-    at_10 = [dict(zip(bounds[k]["knots"], bounds[k]["bounds"], strict=True))[10.0] for k in ("2", "3", "4")]
-    assert at_10[0] > at_10[1] > at_10[2]  # iid noise: the more frames, the narrower
-    assert at_10[2] < 0.3 * 4 / 2 * 1.2  # about half of one frame's tail at four frames, no travel left in it
+    one = perception.error_bound(noisy[:, -1], np.abs(noisy[:, -1] - distances[:, -1]))
+    at_10 = [dict(zip(b["knots"], b["bounds"], strict=True))[10.0] for b in (one, *bounds.values())]
+    assert at_10[0] > at_10[1] > at_10[2] > at_10[3]  # iid noise: the more frames, the narrower
+    assert at_10[3] < 0.7 * at_10[0]  # about half of one frame's tail at four: no travel left in it
 
 
 def test_a_perception_measured_before_readings_of_several_frames_is_measured_again_not_retrained(

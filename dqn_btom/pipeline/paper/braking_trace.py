@@ -12,7 +12,7 @@ from typing import Any
 from dqn_btom.dqn import checkpoint
 from dqn_btom.envs import ACCConfig, ACCEnv
 from dqn_btom.envs.acc_policies import LearnedACC, ShieldedACC
-from dqn_btom.envs.shield_perception import VIEW
+from dqn_btom.envs.shield_perception import seen_in
 from dqn_btom.pipeline.evaluate import protocol_config
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir
 
@@ -38,7 +38,7 @@ def drive(best: Path, shielded: bool, seed: int = 0) -> dict[str, list[float]]:
     trace: dict[str, list[float]] = {k: [] for k in ("time", "distance", "perceived", "ego", "lead")}
     done = False
     while not done:
-        _, aux = agent.q_and_aux({**obs, VIEW: info[VIEW]} if VIEW in info else obs)
+        _, aux = agent.q_and_aux(seen_in(obs, info))
         row = {
             "time": info["time"],
             "distance": info["distance"],
