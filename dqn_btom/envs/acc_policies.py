@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +12,7 @@ import numpy as np
 from dqn_btom import presets
 from dqn_btom.controllers import ConstantTimeGapController, DiscreteClassicalACC
 from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET, ACCConfig, ACCEnv
+from dqn_btom.envs.acc_checkpoint import check_fits
 from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig
 from dqn_btom.envs.shield_perception import ShieldPerception, seen_in, with_view, without_view
 
@@ -28,47 +29,6 @@ class ContinuousClassicalACC:
     def acceleration(self, acc_env: ACCEnv) -> float:
         w = acc_env.world
         return self.controller.acceleration(w.distance, w.ego_speed, w.lead_speed, acc_env.set_gap)
-
-
-def check_fits(
-    trained: Mapping[str, Any] | None, acc: ACCConfig, gap_range: tuple[float, float] | None, where: str
-) -> None:
-    """Fail in one line where ``acc`` is not the ACC env the checkpoint learnt in: a checkpoint of another
-    kind (an assistant's, a Gym env's), or another camera, action set, decision period or frame stack —
-    naming both values whole and the overrides that make this env fit — or set gaps outside its range."""
-    if trained is None:
-        return  # a checkpoint from before env configs were recorded: the weights' shapes still decide
-    if "world" not in trained or "accelerations" not in trained:
-        kind = "an assistant's (agent=acca)" if "driver" in trained else "not an ACC's"
-        raise ValueError(f"acc_checkpoint {where} is {kind} checkpoint: give the best.pt of an agent=acc run")
-    now = asdict(acc)
-    checks = {
-        "world.camera": (trained["world"]["camera"], now["world"]["camera"]),
-        "accelerations": (list(trained["accelerations"]), list(now["accelerations"])),
-        "decision_period": (trained["decision_period"], now["decision_period"]),
-        "frame_stack": (trained["frame_stack"], now["frame_stack"]),
-    }
-    for key, (then, here) in checks.items():
-        if then != here:
-            fix = " ".join(_overrides(f"agent.env.acc.{key}", then, here))
-            raise ValueError(
-                f"acc_checkpoint {where} was trained with acc.{key}={then}, this env has {here}; "
-                f"{fix} fits it"
-            )
-    low, high = trained["set_gap_range"]
-    if gap_range is not None and not (low - 1e-9 <= gap_range[0] and gap_range[1] <= high + 1e-9):
-        raise ValueError(
-            f"acc_checkpoint {where} was trained on set gaps [{low}, {high}] s; "
-            f"the assistant would set [{gap_range[0]}, {gap_range[1]}] s"
-        )
-
-
-def _overrides(key: str, then: Any, here: Any) -> list[str]:
-    """The ``key=value`` overrides that turn ``here`` into ``then`` (per sub-key of a mapping)."""
-    if isinstance(then, Mapping) and isinstance(here, Mapping):
-        return [f"{key}.{k}={v}" for k, v in then.items() if here.get(k) != v]
-    value = f"[{','.join(str(v) for v in then)}]" if isinstance(then, list) else then
-    return [f"{key}={value}"]
 
 
 # The brake-light output, as a share of its target, read lit above LIT_ABOVE and dark below DARK_BELOW: a lead
@@ -164,23 +124,22 @@ class ShieldedACC:
             )
         self.agent = agent
         shield = shield or ShieldConfig()
-        self.check, self.ticks = checks(config, shield)
+        self.clock = CheckClock(config, shield)
+        self.check, self.ticks = self.clock.check, self.clock.ticks
         period = config.decision_period
         bound = shield.error if error is None else lambda d: max(shield.error(d), error(d))
         lag = (shield.frames - 1) / 2 * config.world.dynamics.dt  # the frames' middle instant, before now
         self.shield = PerceivedDistanceShield(config.accelerations, period, shield, self.check, bound, lag)
         self.frames = shield.frames
-        self._tick, self._held, self._time = 0, 0, None
 
     def env_config(self, config: ACCConfig) -> ACCConfig:
         """``config`` (the ACC's own) with a step per check, its info carrying the frames the shield
         reads: the env this ACC drives through its shield."""
-        steps = config.max_steps * self.ticks
-        return replace(config, decision_period=self.check, max_steps=steps, shield_frames=self.frames)
+        return replace(self.clock.env_config(config), shield_frames=self.frames)
 
     def reset(self) -> None:
         self.shield.reset()
-        self._tick, self._time = 0, None
+        self.clock.reset()
 
     def act(self, obs: Mapping[str, Any], time: float | None = None) -> int:
         """The shielded action; ``time`` (the world's clock) tells the shield of a gap in its control."""
@@ -199,16 +158,9 @@ class ShieldedACC:
         """The shielded action on a ``distance`` and brake ``lights`` however read (the true ones, for a
         ceiling). A check that is not one ``check`` after the last (a new episode, a driver who drove) is
         a decision of the Q-network."""
-        if time is not None and (self._time is None or abs(time - self._time - self.check) > 1e-6):
-            self._tick = 0
-        self._time = time
-        ranking = np.asarray(q_values, dtype=np.float64)
-        if self._tick % self.ticks:  # between the Q-network's decisions: the held action comes first
-            ranking = ranking.copy()
-            ranking[self._held] = ranking.max() + 1.0
-        self._held = self.shield.choose(ranking, distance, speed, time, lights)
-        self._tick += 1
-        return self._held
+        self.clock.tick(time)
+        ranking = self.clock.held_first(np.asarray(q_values, dtype=np.float64))
+        return self.clock.hold(self.shield.choose(ranking, distance, speed, time, lights))
 
     @classmethod
     def perceived_distance(cls, aux: np.ndarray) -> float:
@@ -230,30 +182,78 @@ class ShieldedACC:
 
 
 class RuledClassicalACC:
-    """The true-state classical controller on the ACC's discrete actions (``DiscreteClassicalACC``)
-    through the shield's rule, fed the true distance and brake lights: what the rule itself costs a
-    controller that perceives perfectly — the ceiling of a learned ACC through its shield. Called as
-    ``policy(obs, info)`` once per decision period; the rule starts afresh with each drive's clock."""
+    """The true-state classical controller on the ACC's discrete actions (``DiscreteClassicalACC``, once
+    per decision period) through the shield's rule, checked as a learned ACC's is, fed the true distance
+    and brake lights: what the rule itself costs a controller that perceives perfectly — the ceiling of a
+    learned ACC through its shield. Drives the env of :meth:`env_config` (a step per check) as
+    ``policy(obs, info)``; the rule starts afresh with each drive's clock."""
 
     def __init__(self, config: ACCConfig, shield: ShieldConfig | None = None) -> None:
+        shield = shield or ShieldConfig()
         period = config.decision_period
+        self.clock = CheckClock(config, shield)
         self.classical = DiscreteClassicalACC(config.accelerations, period=period)
-        self.shield = PerceivedDistanceShield(config.accelerations, period, shield or ShieldConfig())
+        self.shield = PerceivedDistanceShield(config.accelerations, period, shield, self.clock.check)
         self._accelerations = np.asarray(config.accelerations, dtype=np.float64)
+        self._wanted = 0
+
+    def env_config(self, config: ACCConfig) -> ACCConfig:
+        return self.clock.env_config(config)
 
     def __call__(self, obs: Mapping[str, Any], info: Mapping[str, Any]) -> int:
-        wanted = self.classical.act(obs, info)
-        # the rule keeps the controller's action when it is safe, else the safe one nearest to it
-        ranking = -np.abs(self._accelerations - self._accelerations[wanted])
         speed, time = float(obs["speed"][0]), float(info["time"])
-        return self.shield.choose(ranking, info["distance"], speed, time, bool(info["lead_braking"]))
+        if self.clock.tick(time):
+            self._wanted = self.classical.act(obs, info)
+        # the rule keeps the controller's action when it is safe, else the safe one nearest to it
+        ranking = self.clock.held_first(-np.abs(self._accelerations - self._accelerations[self._wanted]))
+        lights = bool(info["lead_braking"])
+        return self.clock.hold(self.shield.choose(ranking, info["distance"], speed, time, lights))
+
+
+class CheckClock:
+    """Where a shield's check falls in the ACC's decision periods: a check that is not one ``check``
+    after the last (a new drive, a driver who drove) or that completes a period is a decision of the
+    controller; between decisions the action held ranks first."""
+
+    def __init__(self, config: ACCConfig, shield: ShieldConfig) -> None:
+        self.check, self.ticks = checks(config, shield)
+        self._tick, self._held, self._time = 0, 0, None
+
+    def env_config(self, config: ACCConfig) -> ACCConfig:
+        """``config`` with a step per check: the env a controller through this shield drives."""
+        return replace(config, decision_period=self.check, max_steps=config.max_steps * self.ticks)
+
+    def reset(self) -> None:
+        self._tick, self._time = 0, None
+
+    def tick(self, time: float | None) -> bool:
+        """Note a check at the world's ``time``: whether it is a decision of the controller."""
+        if time is not None and (self._time is None or abs(time - self._time - self.check) > 1e-6):
+            self._tick = 0
+        self._time = time
+        return self._tick % self.ticks == 0
+
+    def held_first(self, ranking: np.ndarray) -> np.ndarray:
+        """``ranking`` (higher first), the held action put first between decisions."""
+        if self._tick % self.ticks == 0:
+            return ranking
+        ranking = ranking.copy()
+        ranking[self._held] = ranking.max() + 1.0
+        return ranking
+
+    def hold(self, action: int) -> int:
+        self._held, self._tick = action, self._tick + 1
+        return action
 
 
 def checks(config: ACCConfig, shield: ShieldConfig) -> tuple[float, int]:
-    """The shield's check interval (s) on an ACC of ``config`` and the checks per decision; ValueError in
-    one line where ``check_every`` does not divide the decision period, or where frames stacked a period
-    apart would be stacked a check apart instead."""
+    """The shield's check interval (s) on an ACC of ``config`` and the checks per decision (``check_every``
+    None: two, or one for a frame-stacked ACC); ValueError in one line where ``check_every`` does not
+    divide the decision period, or where frames stacked a period apart would be stacked a check apart."""
     period = config.decision_period
+    if shield.check_every is None:  # twice a period; once where the stacked frames are a period apart
+        ticks = 1 if config.frame_stack > 1 else 2
+        return period / ticks, ticks
     ticks = round(period / min(shield.check_every, period))
     if abs(ticks * shield.check_every - period) > 1e-9 and shield.check_every < period:
         raise ValueError(

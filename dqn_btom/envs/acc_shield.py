@@ -46,14 +46,14 @@ class ShieldConfig:
     lights (a far lead in the wet), until it reads the lead ``resume_unsure`` m away and pulling away at
     ``crawl`` or faster over each of the last two periods (without it a wet ACC stood still for good
     behind a lead that drove off: docs/notebook/learned_acc.md, "Moving leads"). ``check_every`` (s,
-    dividing the ACC's decision period; the period by default): how often the shield reads a new frame
-    and checks the action held — the Q-network still decides once per period, but a hold the shield may
-    cut short commits the ego for ``check_every`` only, the rule's reaction time (at 0.5 s the ACC's
-    perception is not good enough for it: docs/notebook/learned_acc.md, "A shield that checks twice a
-    period"). ``frames``: the dashcam frames each check's distance is read from, the newest and those of
-    the physics steps just before it, each moved to the newest one's instant by the ego's odometry and
-    averaged, which takes most of one frame's sensor noise off (docs/reference/shield.md, A2); the
-    perception's bound is the one measured for that many frames."""
+    dividing the ACC's decision period): how often the shield reads a new frame and checks the action
+    held — the Q-network still decides once per period, but a hold the shield may cut short commits the
+    ego for ``check_every`` only, the rule's reaction time. None (the default): twice a period, or once
+    for an ACC that stacks frames (they are a period apart); docs/notebook/learned_acc.md, "Twice a
+    period on the shield's own perception". ``frames``: the dashcam frames each check's distance is read
+    from, the newest and those of the physics steps just before it, each moved to the newest one's
+    instant by the ego's odometry and averaged, which takes most of one frame's sensor noise off
+    (docs/reference/shield.md, A2); the perception's bound is the one measured for that many frames."""
 
     enabled: bool = True
     lead_brake: float = 3.0
@@ -68,7 +68,7 @@ class ShieldConfig:
     crawl: float = 3.0
     resume: float = 3.0
     resume_unsure: float = 25.0
-    check_every: float = 1.0
+    check_every: float | None = None
     frames: int = 1
 
     def error(self, distance: float) -> float:
@@ -79,6 +79,8 @@ class ShieldConfig:
     def __post_init__(self) -> None:
         for key in [f.name for f in fields(self) if f.name not in ("enabled", "frames")]:
             value = getattr(self, key)
+            if value is None and key == "check_every":
+                continue  # twice a decision period, or once (acc_policies.checks)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"acc shield {key} must be a finite number > 0, got {value}")
         frames, most = self.frames, MAX_FRAMES

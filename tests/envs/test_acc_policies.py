@@ -95,7 +95,7 @@ def test_a_check_interval_that_does_not_divide_the_decision_period_is_refused_in
     stacked = ACCConfig(world=CONFIG.world, set_gap_range=(1.2, 3.0), frame_stack=2)
     with pytest.raises(ValueError, match="needs frame_stack 1"):
         ShieldedACC(PerfectPerception(), stacked, ShieldConfig(check_every=0.5))
-    assert ShieldedACC(PerfectPerception(), stacked).ticks == 1  # the default: once per decision period
+    assert ShieldedACC(PerfectPerception(), stacked).ticks == 1  # the default for stacked frames
 
 
 def test_an_acc_without_an_affordance_head_is_refused_in_one_line():
@@ -125,25 +125,41 @@ def test_the_classical_controller_through_the_rule_drives_as_the_controller_unle
     from dqn_btom.controllers import DiscreteClassicalACC
     from dqn_btom.envs.acc_policies import RuledClassicalACC
 
-    def drive(lead: str, set_gap: float) -> tuple[int, int]:
+    def drive(lead: str, set_gap: float, shield: ShieldConfig | None = None) -> tuple[int, int, int]:
         config = ACCConfig(world=WorldConfig(lead=lead), set_gap=set_gap, max_steps=40, time_limit=40.0)
-        env, ruled = ACCEnv(config), RuledClassicalACC(config)
+        ruled = RuledClassicalACC(config, shield)
+        env = ACCEnv(ruled.env_config(config))  # a step per check of the rule: twice a period
         classical = DiscreteClassicalACC(config.accelerations)
         obs, info = env.reset(seed=0, options={"initial_distance": set_gap * 10.0, "ego_speed": 10.0})
-        kept = objected = 0
+        kept = objected = between = step = 0
         done = False
         while not done:
-            wanted, action = classical.act(obs, info), ruled(obs, info)
+            if step % ruled.clock.ticks == 0:  # the controller decides once per period
+                wanted = classical.act(obs, info)
+            action = ruled(obs, info)
             kept, objected = kept + (action == wanted), objected + (action != wanted)
+            between += action != wanted and step % ruled.clock.ticks != 0
             assert config.accelerations[action] <= config.accelerations[wanted]  # never gentler
             obs, _, terminated, truncated, info = env.step(action)
-            done = terminated or truncated
+            done, step = terminated or truncated, step + 1
         assert not info["collision"]
-        return kept, objected
+        return kept, objected, between
 
-    assert drive("constant", 3.0) == (40, 0)  # a steady lead 3 s ahead: nothing to object to
-    kept, objected = drive("sinusoidal", 1.2)
-    assert objected > kept > 0  # behind a lead slowing, the 1.2 s floor is mostly unsafe by the rule
+    assert drive("constant", 3.0) == (80, 0, 0)  # a steady lead 3 s ahead: nothing to object to
+    kept, objected, between = drive("sinusoidal", 1.2)
+    assert kept > 0 and between > 0  # a held action that became unsafe is replaced within its period
+    once_kept, once_objected, _ = drive("sinusoidal", 1.2, ShieldConfig(check_every=1.0))
+    assert once_objected > once_kept > 0  # committed for a whole period, the 1.2 s floor is mostly unsafe
+    assert objected / (kept + objected) < once_objected / (once_kept + once_objected)  # a shorter commitment
+
+
+def test_the_shield_checks_twice_a_period_unless_the_acc_stacks_frames_a_period_apart():
+    from dqn_btom.envs.acc_policies import checks
+
+    stacked = ACCConfig(world=CONFIG.world, set_gap_range=(1.2, 3.0), frame_stack=2)
+    assert checks(CONFIG, ShieldConfig()) == (0.5, 2)
+    assert checks(stacked, ShieldConfig()) == (1.0, 1)
+    assert checks(CONFIG, ShieldConfig(check_every=1.0)) == (1.0, 1)  # an override is taken as it is
 
 
 def test_after_a_driver_hands_back_the_learned_acc_decides_at_once_on_a_fresh_frame_stack(tmp_path):
@@ -181,7 +197,7 @@ def test_after_a_driver_hands_back_the_learned_acc_decides_at_once_on_a_fresh_fr
     assert len(seen) == 3 and not np.array_equal(seen[-1][..., :3], seen[-1][..., 3:])
 
 
-def test_a_shield_reading_four_frames_gets_the_last_four_steps_at_every_decision_inside_the_acca_loop(
+def test_a_shield_reading_four_frames_gets_the_last_four_steps_at_every_check_inside_the_acca_loop(
     tmp_path,
 ):
     from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, checkpoint, train
@@ -209,7 +225,7 @@ def test_a_shield_reading_four_frames_gets_the_last_four_steps_at_every_decision
     steps = round(CONFIG.decision_period / CONFIG.world.dynamics.dt)
     for _ in range(2 * steps):
         env.world.step(acc.acceleration(env))
-    assert len(views) == 2
+    assert len(views) == 2 * acc.shielded.ticks  # two periods of checks (twice a period by default)
     frames, travel = views[-1]
     assert frames.shape == (4, 16, 32, 3) and travel[-1] == 0.0 and np.all(np.diff(travel) <= 0)
     assert acc.shielded.shield.lag == pytest.approx(1.5 * CONFIG.world.dynamics.dt)

@@ -180,7 +180,7 @@ def evaluate_control_ceiling(grid: Grid, weather: str, out: Path) -> dict[str, A
     seed = grid.seeds[0] + SEEDS.metrics
     record = acc_driving(config, policy.act, cfg.experiment.eval_episodes, seed)
     ruled = RuledClassicalACC(config)  # the shield every ACC run is evaluated through (tasks.py)
-    record["tracking_moving_ruled"] = moving_lead_tracking(config, ruled, seed)
+    record["tracking_moving_ruled"] = moving_lead_tracking(ruled.env_config(config), ruled, seed)
     runs.write_atomic(out, json.dumps(runs.finite(record), indent=2))
     return record
 
