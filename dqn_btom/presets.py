@@ -7,7 +7,9 @@ one line that lists what is valid.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -73,12 +75,19 @@ def read_mapping(path: Path, what: str) -> dict[str, Any]:
     """A YAML file's top-level mapping; ValueError in one line, naming ``what`` and the file, where it is
     not valid YAML or not a mapping (an empty file is an empty mapping)."""
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = copy.deepcopy(_parsed(path.read_text()))
     except yaml.YAMLError as error:
         raise ValueError(f"{what} {path} is not valid YAML: {' '.join(str(error).split())}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{what} {path} must be a mapping, got {type(data).__name__}")
     return data
+
+
+@functools.lru_cache(maxsize=256)
+def _parsed(text: str) -> Any:
+    """A YAML text parsed once (callers get copies): an env builds its world from a lead and a weather
+    preset, and the safety campaign builds thousands of envs; parsing was most of an env's construction."""
+    return yaml.safe_load(text) or {}
 
 
 def _composed(group: str, path: Path, seen: tuple[Path, ...]) -> dict[str, Any]:

@@ -210,3 +210,13 @@ def test_a_config_dir_that_is_no_folder_is_refused(tmp_path):
 def test_a_preset_path_that_does_not_exist_says_so(tmp_path):
     with pytest.raises(ValueError, match=r"^weather preset file .*none\.yaml not found$"):
         presets.load_mapping("weather", str(tmp_path / "none.yaml"))
+
+
+def test_a_yaml_file_is_parsed_once_per_version_and_each_reader_gets_its_own_copy(tmp_path):
+    path = tmp_path / "lead.yaml"
+    path.write_text("initial_speed: 8.0\nphases: [{duration: 5.0}]\n")
+    first = presets.read_mapping(path, "lead preset")
+    first["phases"][0]["duration"] = -1.0  # a reader that edits what it got
+    assert presets.read_mapping(path, "lead preset")["phases"][0]["duration"] == 5.0
+    path.write_text("initial_speed: 12.5\n")  # edited on disk: read again
+    assert presets.read_mapping(path, "lead preset") == {"initial_speed": 12.5}

@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from dqn_btom import presets
+from dqn_btom.world.sensor_noise import noise_bank
 from dqn_btom.world.weather import Weather
 
 _MAX_SIDE = 8192  # pixels; the coverage table below is precomputed up to this size
@@ -257,12 +258,7 @@ class Camera:
             return None, None
         frame_bytes = cfg.height * cfg.width * 3
         count = int(max(1, min(cfg.noise_frames, _NOISE_BANK_BYTES // (2 * frame_bytes))))
-        # The bank is part of the sensor, so it has a fixed seed; which frame shows is drawn per render.
-        rng = np.random.default_rng(0xCA3)
-        noise = rng.normal(0.0, w.noise_std, (count, cfg.height, cfg.width, 3))
-        pos = np.clip(noise + 0.5, 0, 255).astype(np.uint8)
-        neg = np.clip(-noise + 0.5, 0, 255).astype(np.uint8)
-        return pos, neg
+        return noise_bank(float(w.noise_std), cfg.height, cfg.width, count)
 
     # ---------------------------------------------------------------------------------- per frame
     def render(

@@ -140,3 +140,13 @@ def test_every_weather_renders_rgb_uint8_at_both_sizes(name, size):
 def test_bad_camera_fails_at_construction(kwargs, error):
     with pytest.raises(ValueError, match=error):
         CameraConfig(**kwargs)
+
+
+def test_cameras_of_one_size_and_noise_share_one_read_only_noise_bank():
+    wet, small = load_weather("wet_sunset"), CameraConfig(height=16, width=32)
+    first, second = Camera(small, wet), Camera(small, wet)
+    assert first._noise_pos is second._noise_pos and not first._noise_pos.flags.writeable
+    other = Camera(CameraConfig(height=18, width=32), wet)
+    assert other._noise_pos.shape[1:3] == (18, 32)  # another size draws its own
+    frame = first.render(10.0, rng=np.random.default_rng(1))
+    assert np.array_equal(frame, second.render(10.0, rng=np.random.default_rng(1)))
