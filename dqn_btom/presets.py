@@ -153,9 +153,15 @@ def build(cls: type[T], mapping: Mapping[str, Any], what: str) -> T:
     unknown = sorted(set(mapping) - set(fields))
     if unknown:
         raise ValueError(f"{what}: unknown key(s) {', '.join(unknown)}; valid: {', '.join(sorted(fields))}")
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     kwargs = {key: _coerce(value, hints[key], f"{what}.{key}") for key, value in mapping.items()}
     return cls(**kwargs)
+
+
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    """``cls``'s resolved type hints, resolved once: an env builds a dozen configs, a campaign thousands."""
+    return typing.get_type_hints(cls)
 
 
 def require_finite(instance: Any, where: str) -> None:

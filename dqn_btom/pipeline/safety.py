@@ -4,13 +4,11 @@
 95% upper confidence bound (Clopper-Pearson: 0 of 1,000 drives bounds the rate at 0.3%). A drive starts
 from a random set gap (the 1.2 s floor, where aggressive drivers put it, half the time), a random time
 gap and ego speed, at the start of the lead's profile, and lasts the ACC's ``time_limit``. The learned
-ACC drives exactly as inside the ACCA (a frame every decision period, its greedy Q-values through its
-safety shield, dqn_btom/envs/acc_policies.py); its decisions for all drives of a batch are one forward
-pass. Beside it the true-state classical controller on the same discrete actions and period.
-
-Per drive: whether it collided, the closest approach (distance, and time to collision while closing in),
-the hardest braking, the comfort (mean |jerk|), the shield's interventions, and the error of the
-distance the ACC perceives against the true one at every decision.
+ACC drives as inside the ACCA (a frame at every check of its shield, dqn_btom/envs/acc_policies.py), a
+batch's drives read in one forward pass; beside it the true-state classical controller on the same
+discrete actions and period. Per drive: whether it collided, the closest approach (distance, and time
+to collision while closing in), the hardest braking, the comfort (mean |jerk|), the shield's
+interventions, and the error of the distance the ACC perceives against the true one at every decision.
 """
 
 from __future__ import annotations
@@ -34,6 +32,7 @@ FLOOR_SHARE = 0.5  # drives at the set gap's floor
 SPEED_SPREAD = (0.9, 1.1)  # the ego starts at this times the lead's speed: closing in or falling back
 START_MARGIN = 2.0  # m: an admissible start leaves this much room in the worst case (``admissible``)
 CLOSING = 0.05  # m/s: slower than this the ego is not closing in (no time to collision)
+BATCH = 192  # drives side by side: a forward pass reads a frame faster in a large batch (docs)
 
 
 @dataclass(frozen=True)
@@ -248,11 +247,12 @@ def _row(env: ACCEnv, record: DriveRecord) -> dict[str, float]:
 
 
 def run_drives(
-    config: ACCConfig, driver: Driver, starts: Sequence[DriveStart], batch: int = 64, trace: bool = False
+    config: ACCConfig, driver: Driver, starts: Sequence[DriveStart], batch: int = BATCH, trace: bool = False
 ) -> list[DriveRecord]:
-    """Every start driven for ``config.time_limit`` seconds (or to a collision), ``batch`` at a time, the
-    driver asked every ``driver.period`` seconds."""
+    """Every start driven for ``config.time_limit`` seconds (or to a collision), in the fewest batches of
+    at most ``batch`` drives, of about one size, the driver asked every ``driver.period`` seconds."""
     config = replace(config, shield_frames=getattr(driver, "frames", 1))  # absent: the newest frame only
+    batch = math.ceil(len(starts) / max(math.ceil(len(starts) / batch), 1))
     envs = [ACCEnv(config) for _ in range(min(batch, len(starts)))]
     steps = round(driver.period / config.world.dynamics.dt)
     decisions = math.ceil(config.time_limit / driver.period - 1e-9)
