@@ -32,7 +32,6 @@ FLOOR_SHARE = 0.5  # drives at the set gap's floor
 SPEED_SPREAD = (0.9, 1.1)  # the ego starts at this times the lead's speed: closing in or falling back
 START_MARGIN = 2.0  # m: an admissible start leaves this much room in the worst case (``admissible``)
 CLOSING = 0.05  # m/s: slower than this the ego is not closing in (no time to collision)
-BATCH = 192  # drives side by side: a forward pass reads a frame faster in a large batch (docs)
 
 
 @dataclass(frozen=True)
@@ -247,12 +246,11 @@ def _row(env: ACCEnv, record: DriveRecord) -> dict[str, float]:
 
 
 def run_drives(
-    config: ACCConfig, driver: Driver, starts: Sequence[DriveStart], batch: int = BATCH, trace: bool = False
+    config: ACCConfig, driver: Driver, starts: Sequence[DriveStart], batch: int = 64, trace: bool = False
 ) -> list[DriveRecord]:
-    """Every start driven for ``config.time_limit`` seconds (or to a collision), in the fewest batches of
-    at most ``batch`` drives, of about one size, the driver asked every ``driver.period`` seconds."""
+    """Every start driven for ``config.time_limit`` seconds (or to a collision), ``batch`` at a time, the
+    driver asked every ``driver.period`` seconds."""
     config = replace(config, shield_frames=getattr(driver, "frames", 1))  # absent: the newest frame only
-    batch = math.ceil(len(starts) / max(math.ceil(len(starts) / batch), 1))
     envs = [ACCEnv(config) for _ in range(min(batch, len(starts)))]
     steps = round(driver.period / config.world.dynamics.dt)
     decisions = math.ceil(config.time_limit / driver.period - 1e-9)

@@ -166,27 +166,9 @@ def test_a_reading_of_several_frames_is_scored_against_where_the_lead_was_over_t
     assert _read_truth(world, 1) == world.distance
 
 
-class _Counts:
-    """A driver that holds the gentlest action and notes the size of every batch it drives."""
-
-    looks, frames, period = False, 1, 1.0
-
-    def __init__(self):
-        self.batches = []
-
-    def reset(self, count):
-        self.batches.append(count)
-
-    def decide(self, envs, slots, records):
-        return [4] * len(slots)
-
-
-def test_drives_run_in_the_fewest_batches_of_about_one_size_and_do_not_depend_on_the_batch():
+def test_the_drives_do_not_depend_on_how_they_are_batched():
     config = _config()
     starts = draw_starts(config, load_lead_profile("constant"), 9, 2)
-    counts = _Counts()
-    run_drives(config, counts, starts * 22, batch=192)  # 198 drives: two of 99, not 192 and 6
-    assert counts.batches == [99, 99]
     alone = [run_drives(config, ClassicalOnActions(config), [s])[0] for s in starts]
     together = run_drives(config, ClassicalOnActions(config), starts, batch=4)
     assert [(r.min_distance, r.jerk) for r in together] == [(r.min_distance, r.jerk) for r in alone]
