@@ -14,6 +14,7 @@ from dqn_btom.controllers import ConstantTimeGapController, DiscreteClassicalACC
 from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET, ACCConfig, ACCEnv
 from dqn_btom.envs.acc_checkpoint import check_fits
 from dqn_btom.envs.acc_shield import PerceivedDistanceShield, ShieldConfig
+from dqn_btom.envs.shield_clock import CheckClock
 from dqn_btom.envs.shield_perception import ShieldPerception, seen_in, with_view, without_view
 
 
@@ -56,9 +57,15 @@ class PerceivingAgent:
     def q_and_aux_many(
         self, observations: Sequence[Mapping[str, Any]]
     ) -> list[tuple[np.ndarray, np.ndarray]]:
-        answers = self.agent.q_and_aux_many([without_view(obs) for obs in observations])
-        readings = self.perception.read_observations(observations)
-        return [(q, self._affordances(*seen)) for (q, _), seen in zip(answers, readings, strict=True)]
+        return list(zip(self.q_many(observations), self.aux_many(observations), strict=True))
+
+    def q_many(self, observations: Sequence[Mapping[str, Any]]) -> list[np.ndarray]:
+        """The Q-values alone, in one batched forward pass of the agent's network."""
+        return [q for q, _ in self.agent.q_and_aux_many([without_view(obs) for obs in observations])]
+
+    def aux_many(self, observations: Sequence[Mapping[str, Any]]) -> list[np.ndarray]:
+        """What the perception reads alone, in the affordances' places (one batched forward pass)."""
+        return [self._affordances(*seen) for seen in self.perception.read_observations(observations)]
 
     def _affordances(self, distance: float, lights: bool | None) -> np.ndarray:
         aux = np.zeros(self.aux_outputs)
@@ -158,9 +165,21 @@ class ShieldedACC:
         """The shielded action on a ``distance`` and brake ``lights`` however read (the true ones, for a
         ceiling). A check that is not one ``check`` after the last (a new episode, a driver who drove) is
         a decision of the Q-network."""
-        self.clock.tick(time)
+        held = self.keep_held(distance, lights, speed, time)
+        return held if held is not None else self.rank(q_values)
+
+    def keep_held(self, distance: float, lights: bool | None, speed: float, time: float | None) -> int | None:
+        """A check's first half, before any Q-value: the action held where this check falls between the
+        Q-network's decisions and that action is still safe (the check is then done); else None, and
+        :meth:`rank` on this check's Q-values completes it. A campaign asks the Q-network only then."""
+        between = not self.clock.tick(time)
+        self.shield.observe(distance, speed, time, lights)
+        return self.clock.hold(self.clock.held) if between and self.shield.keeps(self.clock.held) else None
+
+    def rank(self, q_values: np.ndarray) -> int:
+        """The check :meth:`keep_held` left open, on its Q-values: the best-ranked safe action."""
         ranking = self.clock.held_first(np.asarray(q_values, dtype=np.float64))
-        return self.clock.hold(self.shield.choose(ranking, distance, speed, time, lights))
+        return self.clock.hold(self.shield.pick(ranking))
 
     @classmethod
     def perceived_distance(cls, aux: np.ndarray) -> float:
@@ -208,63 +227,6 @@ class RuledClassicalACC:
         ranking = self.clock.held_first(-np.abs(self._accelerations - self._accelerations[self._wanted]))
         lights = bool(info["lead_braking"])
         return self.clock.hold(self.shield.choose(ranking, info["distance"], speed, time, lights))
-
-
-class CheckClock:
-    """Where a shield's check falls in the ACC's decision periods: a check that is not one ``check``
-    after the last (a new drive, a driver who drove) or that completes a period is a decision of the
-    controller; between decisions the action held ranks first."""
-
-    def __init__(self, config: ACCConfig, shield: ShieldConfig) -> None:
-        self.check, self.ticks = checks(config, shield)
-        self._tick, self._held, self._time = 0, 0, None
-
-    def env_config(self, config: ACCConfig) -> ACCConfig:
-        """``config`` with a step per check: the env a controller through this shield drives."""
-        return replace(config, decision_period=self.check, max_steps=config.max_steps * self.ticks)
-
-    def reset(self) -> None:
-        self._tick, self._time = 0, None
-
-    def tick(self, time: float | None) -> bool:
-        """Note a check at the world's ``time``: whether it is a decision of the controller."""
-        if time is not None and (self._time is None or abs(time - self._time - self.check) > 1e-6):
-            self._tick = 0
-        self._time = time
-        return self._tick % self.ticks == 0
-
-    def held_first(self, ranking: np.ndarray) -> np.ndarray:
-        """``ranking`` (higher first), the held action put first between decisions."""
-        if self._tick % self.ticks == 0:
-            return ranking
-        ranking = ranking.copy()
-        ranking[self._held] = ranking.max() + 1.0
-        return ranking
-
-    def hold(self, action: int) -> int:
-        self._held, self._tick = action, self._tick + 1
-        return action
-
-
-def checks(config: ACCConfig, shield: ShieldConfig) -> tuple[float, int]:
-    """The shield's check interval (s) on an ACC of ``config`` and the checks per decision (``check_every``
-    None: two, or one for a frame-stacked ACC); ValueError in one line where ``check_every`` does not
-    divide the decision period, or where frames stacked a period apart would be stacked a check apart."""
-    period = config.decision_period
-    if shield.check_every is None:  # twice a period; once where the stacked frames are a period apart
-        ticks = 1 if config.frame_stack > 1 else 2
-        return period / ticks, ticks
-    ticks = round(period / min(shield.check_every, period))
-    if abs(ticks * shield.check_every - period) > 1e-9 and shield.check_every < period:
-        raise ValueError(
-            f"acc_shield.check_every must divide the decision period {period} s, got {shield.check_every}"
-        )
-    if ticks > 1 and config.frame_stack > 1:
-        raise ValueError(
-            f"acc_shield.check_every={shield.check_every} needs frame_stack 1 (the stacked frames are a "
-            f"decision period apart); set acc_shield.check_every={period}"
-        )
-    return period / ticks, ticks
 
 
 class LearnedACC:

@@ -1,14 +1,15 @@
-"""A safety layer for a learned ACC, on what the ACC itself perceives (no true state).
+"""A safety layer for a learned ACC, on what the ACC perceives (no true state).
 
 The learned ACC decides once per decision period from one frame. :class:`PerceivedDistanceShield` reads
-what the ACC's own auxiliary head perceives in each frame (dqn_btom/dqn/networks.py) — the distance to
-the lead and whether its brake lights are lit — and the ego's speed, and nothing else. At each check
-(``check_every``: once per decision period by default) it keeps the action the Q-network chose, or
-holds, if that action is safe in the sense of Responsibility-Sensitive Safety's longitudinal rule
-(Shalev-Shwartz et al., 2017): holding it until the next check and then braking at the ego's limit keeps
-the ego ``margin`` behind a lead that brakes at ``lead_brake`` from now, all the way to a stop
-``standstill`` behind it. Otherwise it takes the safe action the Q-network ranks highest (the
-shield of shielded reinforcement learning, Alshiekh et al. 2018), or the hardest brake.
+what a perception of the frame gives it — the distance to the lead and whether its brake lights are lit
+(the shield's own perception, dqn_btom/envs/shield_perception.py, or the ACC's auxiliary head,
+dqn_btom/dqn/networks.py) — and the ego's speed, and nothing else. At each check (``check_every``: twice
+a decision period by default, once for an ACC that stacks frames) it keeps the Q-network's action (the
+one held, between its decisions) if that is safe in the sense of Responsibility-Sensitive Safety's
+longitudinal rule (Shalev-Shwartz et al., 2017): holding it until the next check and then braking at
+the ego's limit keeps the ego ``margin`` behind a lead that brakes at ``lead_brake`` from now, all the
+way to a stop ``standstill`` behind it. Otherwise it takes the safe action the Q-network ranks highest
+(the shield of shielded reinforcement learning, Alshiekh et al. 2018), or the hardest brake.
 
 What the rule needs from perception, and why. The distance it trusts is the perceived one less
 ``distance_error``. The lead's speed now is the rate at which the lead's position (perceived distance
@@ -166,6 +167,7 @@ class PerceivedDistanceShield:
         self._bound = 0.0  # the lower bound on its speed at the last decision
         self._stopped = False
         self._time: float | None = None
+        self._gaps: tuple[np.ndarray, np.ndarray, float] | None = None  # per action, at the last check
 
     def choose(
         self,
@@ -175,17 +177,24 @@ class PerceivedDistanceShield:
         time: float | None = None,
         brake_lights: bool | None = None,
     ) -> int:
-        """The greedy action if it is safe, else the best-ranked safe one, else the hardest brake.
-        ``brake_lights``: whether the ACC reads them lit, dark, or cannot tell (None: the lead may be
-        braking, but no braking onset is inferred from it). ``time`` (s, the world's clock): a decision
-        that is not one check after the last starts the estimate afresh — a new episode, or a driver
-        who drove in between."""
+        """The greedy action if it is safe, else the best-ranked safe one, else the hardest brake:
+        :meth:`observe` this check, then :meth:`pick`."""
+        self.observe(distance, speed, time, brake_lights)
+        return self.pick(q_values)
+
+    def observe(
+        self, distance: float, speed: float, time: float | None = None, brake_lights: bool | None = None
+    ) -> None:
+        """Take in a check's perception: the distance and brake lights read (``brake_lights``: lit, dark, or
+        None where it cannot tell: the lead may be braking, but no braking onset is inferred from it) and
+        the ego's speed. ``time`` (s, the world's clock): a check that is not one check after the last
+        starts the estimate afresh — a new episode, or a driver who drove in between."""
         if time is not None:
             if self._time is not None and abs(time - self._time - self.check) > 1e-6:
                 self.reset()
             self._time = time
         trusted, lead_speed = self.estimate(distance, speed, brake_lights)
-        c, hardest = self.config, int(np.argmin(self.accelerations))
+        c = self.config
         # a stopped ego drives on once it sees the lead far enough and driving away (``_resumes``): the
         # image of a lead close in reads it far (the distance standing still as the ego rolls on), and its
         # lights as neither lit nor dark. Checked more often than once a period, one hard brake no longer
@@ -197,14 +206,26 @@ class PerceivedDistanceShield:
             self._stopped = True
         elif self._stopped and self._resumes(trusted, brake_lights):
             self._stopped = False
-        ranked = [int(a) for a in np.argsort(-np.asarray(q_values, dtype=np.float64), kind="stable")]
+        self._gaps = None
         if not self._stopped:
             closest, final = worst_case_gaps(trusted, speed, self.accelerations, lead_speed, c, self.check)
-            keep = c.standstill if lead_speed < c.crawl or self._lit[-1] else c.margin
-            for action in ranked:
-                if closest[action] >= c.margin and final[action] >= keep:
-                    self.interventions += action != ranked[0]
-                    return action
+            self._gaps = closest, final, c.standstill if lead_speed < c.crawl or self._lit[-1] else c.margin
+
+    def keeps(self, action: int) -> bool:
+        """Whether ``action`` is safe at the check last observed (never while the ego is held stopped)."""
+        if self._gaps is None:
+            return False
+        closest, final, keep = self._gaps
+        return bool(closest[action] >= self.config.margin and final[action] >= keep)
+
+    def pick(self, q_values: np.ndarray) -> int:
+        """The action for the check last observed: the best-ranked safe one, else the hardest brake."""
+        ranked = [int(a) for a in np.argsort(-np.asarray(q_values, dtype=np.float64), kind="stable")]
+        for action in ranked if self._gaps is not None else ():
+            if self.keeps(action):
+                self.interventions += action != ranked[0]
+                return action
+        hardest = int(np.argmin(self.accelerations))
         self.interventions += ranked[0] != hardest
         return hardest
 

@@ -19,12 +19,12 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
-from scipy import stats
 
 from dqn_btom.controllers import DiscreteClassicalACC
 from dqn_btom.envs import ACCConfig, ACCEnv
-from dqn_btom.envs.acc_policies import ShieldedACC, checks
+from dqn_btom.envs.acc_policies import ShieldedACC
 from dqn_btom.envs.acc_shield import ShieldConfig, worst_case_gaps
+from dqn_btom.envs.shield_clock import checks
 from dqn_btom.envs.shield_perception import with_view
 from dqn_btom.world import LeadProfile, World
 
@@ -121,7 +121,7 @@ class Driver(Protocol):
 
 class ShieldedLearnedACC:
     """A learned ACC's greedy Q-values, for all live drives in one batch, each through its own shield;
-    asked at every check of the shield (once a decision period by default: :class:`ShieldedACC`)."""
+    asked at every check of the shield (twice a decision period by default: :class:`ShieldedACC`)."""
 
     looks = True
 
@@ -151,17 +151,15 @@ class ShieldedLearnedACC:
         self, envs: Sequence[ACCEnv], slots: Sequence[int], records: Sequence[DriveRecord]
     ) -> list[int]:
         observations = [with_view(envs[i].observation(), envs[i], self.frames) for i in slots]
-        answers = self.agent.q_and_aux_many(observations)
-        actions = []
-        for i, obs, (q_values, aux) in zip(slots, observations, answers, strict=True):
-            shielded, before = self._shields[i], self._shields[i].shield.interventions
-            actions.append(shielded.decide(q_values, aux, float(obs["speed"][0]), envs[i].world.time))
-            records[i].interventions += shielded.shield.interventions - before
+        before = [self._shields[i].shield.interventions for i in slots]
+        auxes, actions = self._check(envs, slots, observations)
+        for i, count, aux in zip(slots, before, auxes, strict=True):
             world, record = envs[i].world, records[i]
+            record.interventions += self._shields[i].shield.interventions - count
             perceived, truth = ShieldedACC.perceived_distance(aux), _read_truth(world, self.frames)
             record.perception_errors.append(perceived - truth)
             record.true_distances.append(truth)
-            record.assumed_errors.append(shielded.shield.error(perceived))
+            record.assumed_errors.append(self._shields[i].shield.error(perceived))
             seen = ShieldedACC.brake_lights(aux)  # the drives render the lights as the lead brakes
             record.braking_frames += world.lead_braking
             record.lights_missed += world.lead_braking and seen is not True
@@ -169,6 +167,27 @@ class ShieldedLearnedACC:
             record.lights_false += seen is True and not world.lead_braking
             record.lights_unsure += seen is None
         return actions
+
+    def _check(
+        self, envs: Sequence[ACCEnv], slots: Sequence[int], observations: list[dict[str, Any]]
+    ) -> tuple[list[np.ndarray], list[int]]:
+        """Each live drive's affordances and shielded action. Through a perception of the shield's own,
+        the Q-network reads only the frames of the checks that need it: its decisions, and the checks
+        between them where the held action became unsafe (the same actions, fewer forward passes)."""
+        both = None if hasattr(self.agent, "aux_many") else self.agent.q_and_aux_many(observations)
+        auxes = self.agent.aux_many(observations) if both is None else [aux for _, aux in both]
+        seen = ShieldedACC.perceived_distance, ShieldedACC.brake_lights
+        actions = [self._shields[i].keep_held(seen[0](aux), seen[1](aux), float(obs["speed"][0]),
+                                              envs[i].world.time)
+                   for i, obs, aux in zip(slots, observations, auxes, strict=True)]  # fmt: skip
+        open_ = [k for k, action in enumerate(actions) if action is None]
+        if both is None:
+            q_values = self.agent.q_many([observations[k] for k in open_]) if open_ else []
+        else:  # the shield reads the Q-network's own head: one forward pass gave both
+            q_values = [both[k][0] for k in open_]
+        for k, q in zip(open_, q_values, strict=True):
+            actions[k] = self._shields[slots[k]].rank(q)
+        return auxes, [int(a) for a in actions]
 
 
 def _read_truth(world: World, frames: int) -> float:
@@ -277,82 +296,4 @@ def run_drives(
         for record in records:
             record.jerk /= config.time_limit
         out += records
-    return out
-
-
-def upper_bound(events: int, trials: int, confidence: float = 0.95) -> float:
-    """The one-sided Clopper-Pearson upper confidence bound on a rate seen ``events`` times in ``trials``."""
-    if trials == 0:
-        return 1.0
-    return 1.0 if events >= trials else float(stats.beta.ppf(confidence, events + 1, trials - events))
-
-
-# true distances the perception error is reported by: closer than the ACC trained at (0.8 s at 8 m/s),
-# following at the floor, at the set gaps most drivers choose, and far
-DISTANCE_BANDS = ((0.0, 6.5), (6.5, 15.0), (15.0, 30.0), (30.0, math.inf))
-
-
-def _tails(errors: np.ndarray, bounds: np.ndarray | None) -> dict[str, float | int | None]:
-    """The perceived distance's error (perceived minus true, m): its size and its dangerous side's tail
-    (read farther than it is), tails included, and the share of decisions it exceeded ``bounds`` at."""
-    if errors.size == 0:
-        return {"decisions": 0}
-    size = np.abs(errors)
-    beyond = {} if bounds is None else {"beyond_bound": float(np.mean(size > bounds))}
-    return {
-        **beyond,
-        "decisions": int(errors.size),
-        "abs_p50": float(np.percentile(size, 50)),
-        "abs_p95": float(np.percentile(size, 95)),
-        "abs_p99": float(np.percentile(size, 99)),
-        "over_p99": float(np.percentile(errors, 99)),
-        "over_max": float(errors.max()),
-        "under_max": float(-errors.min()),
-    }
-
-
-def summarise(records: Sequence[DriveRecord], shield: ShieldConfig | None = None) -> dict[str, Any]:
-    """Per-drive records to the campaign's numbers: collisions with their bound, closest approach,
-    braking, comfort, shield interventions, the perceived distance's error (tails included, and how often
-    it exceeded what the shield assumed at that reading: the records' ``assumed_errors``, else ``shield``'s
-    at the true distance) and the brake lights the ACC missed or imagined."""
-    collisions = sum(r.collided for r in records)
-    ttc = np.array([r.min_ttc for r in records])
-    errors = np.concatenate([np.asarray(r.perception_errors, float) for r in records]) if records else []
-    out = {
-        "drives": len(records),
-        "collisions": int(collisions),
-        "collision_rate": collisions / max(len(records), 1),
-        "collision_rate_upper95": upper_bound(int(collisions), len(records)),
-        "min_distance": float(min(r.min_distance for r in records)),
-        "min_distance_p1": float(np.percentile([r.min_distance for r in records], 1)),
-        "min_ttc": float(ttc.min()),
-        "min_ttc_p1": float(np.percentile(ttc, 1)),
-        "hardest_braking": float(min(r.hardest_braking for r in records)),
-        "mean_abs_jerk": float(np.mean([r.jerk for r in records])),
-        "interventions_per_drive": float(np.mean([r.interventions for r in records])),
-        "unsafe_by_bound_per_drive": float(np.mean([r.unsafe_by_bound for r in records])),
-    }
-    if len(errors):
-        truth = np.concatenate([np.asarray(r.true_distances, float) for r in records])
-        errors = np.asarray(errors)
-        assumed = [np.asarray(r.assumed_errors, float) for r in records]
-        bounds = None if shield is None else np.array([shield.error(d) for d in truth])
-        if all(len(a) == len(r.perception_errors) for a, r in zip(assumed, records, strict=True)):
-            bounds = np.concatenate(assumed)
-        out["perception"] = {**_tails(errors, bounds), "by_distance": {
-            f"{low:g}-{high:g} m": _tails(errors[(truth >= low) & (truth < high)],
-                                          None if bounds is None else bounds[(truth >= low) & (truth < high)])
-            for low, high in DISTANCE_BANDS
-        }}  # fmt: skip
-        braking = sum(r.braking_frames for r in records)
-        decisions = len(errors)
-        out["brake_lights"] = {
-            "braking_decisions": int(braking),
-            "missed": int(sum(r.lights_missed for r in records)),
-            "read_dark": int(sum(r.lights_read_dark for r in records)),
-            "false_alarms": int(sum(r.lights_false for r in records)),
-            "unsure": int(sum(r.lights_unsure for r in records)),
-            "dark_decisions": int(decisions - braking),
-        }
     return out

@@ -153,15 +153,6 @@ def test_the_classical_controller_through_the_rule_drives_as_the_controller_unle
     assert objected / (kept + objected) < once_objected / (once_kept + once_objected)  # a shorter commitment
 
 
-def test_the_shield_checks_twice_a_period_unless_the_acc_stacks_frames_a_period_apart():
-    from dqn_btom.envs.acc_policies import checks
-
-    stacked = ACCConfig(world=CONFIG.world, set_gap_range=(1.2, 3.0), frame_stack=2)
-    assert checks(CONFIG, ShieldConfig()) == (0.5, 2)
-    assert checks(stacked, ShieldConfig()) == (1.0, 1)
-    assert checks(CONFIG, ShieldConfig(check_every=1.0)) == (1.0, 1)  # an override is taken as it is
-
-
 def test_after_a_driver_hands_back_the_learned_acc_decides_at_once_on_a_fresh_frame_stack(tmp_path):
     from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, train
     from dqn_btom.envs.acc_policies import LearnedACC

@@ -6,9 +6,9 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from scipy import stats
 
 from dqn_btom.envs import ACCConfig, ACCEnv
+from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET
 from dqn_btom.pipeline.safety import (
     ClassicalOnActions,
     DriveStart,
@@ -17,24 +17,14 @@ from dqn_btom.pipeline.safety import (
     draw_starts,
     initial_distance,
     run_drives,
-    summarise,
-    upper_bound,
 )
+from dqn_btom.pipeline.safety_summary import summarise, upper_bound
 from dqn_btom.world import load_lead_profile
 
 
 def _config(lead: str = "constant", **changes) -> ACCConfig:
     base = ACCConfig()
     return replace(base, world=replace(base.world, lead=lead), time_limit=12.0, max_steps=12, **changes)
-
-
-def test_the_upper_bound_is_clopper_pearsons_one_sided_95_percent():
-    assert upper_bound(0, 1000) == pytest.approx(1 - 0.05 ** (1 / 1000))  # 0.30%: "0 of 1,000"
-    for events, trials in ((0, 10), (3, 200), (6, 200)):
-        bound = upper_bound(events, trials)
-        assert stats.binom.cdf(events, trials, bound) == pytest.approx(0.05)
-        assert bound > events / trials
-    assert upper_bound(4, 200) < upper_bound(6, 200) and upper_bound(5, 5) == 1.0
 
 
 def test_starts_put_half_the_set_gaps_at_the_floor_and_follow_the_lead_from_its_profiles_start():
@@ -172,3 +162,65 @@ def test_the_drives_do_not_depend_on_how_they_are_batched():
     alone = [run_drives(config, ClassicalOnActions(config), [s])[0] for s in starts]
     together = run_drives(config, ClassicalOnActions(config), starts, batch=4)
     assert [(r.min_distance, r.jerk) for r in together] == [(r.min_distance, r.jerk) for r in alone]
+
+
+class _OwnPerception:
+    """An ACC whose shield reads a perception of its own (the true distance and brake lights) and whose
+    Q-network prefers accelerating while slow, holding while fast; it counts the frames the Q-network
+    reads."""
+
+    aux_outputs = len(ACCEnv.AUX_TARGETS)
+
+    def __init__(self):
+        self.q_frames = 0
+
+    def q_many(self, observations):
+        self.q_frames += len(observations)
+        return [
+            np.arange(10.0) if obs["speed"][0] < 9.0 else -np.abs(np.arange(10.0) - 5) for obs in observations
+        ]
+
+    def aux_many(self, observations):
+        out = []
+        for obs in observations:
+            aux = np.zeros(len(ACCEnv.AUX_TARGETS))
+            aux[ACCEnv.AUX_TARGETS.index("distance_50m")] = obs["distance"] / 50.0
+            aux[ACCEnv.AUX_TARGETS.index("brake_lights")] = BRAKE_LIGHT_TARGET * obs["braking"]
+            out.append(aux)
+        return out
+
+    def q_and_aux_many(self, observations):
+        return list(zip(self.q_many(observations), self.aux_many(observations), strict=True))
+
+
+class _HeadOnly:
+    """The same ACC read through one forward pass, as an ACC whose shield reads the Q-network's head."""
+
+    aux_outputs = len(ACCEnv.AUX_TARGETS)
+
+    def __init__(self, agent):
+        self.q_and_aux_many = agent.q_and_aux_many
+
+
+def test_between_decisions_the_q_network_reads_only_the_frames_where_the_held_action_became_unsafe(
+    monkeypatch,
+):
+    config = _config("stop_and_go", set_gap_range=(1.2, 3.0))
+    # the fake perception reads the truth from the observation the env gives
+    original = ACCEnv.observation
+    truth = {"distance": lambda w: w.distance, "braking": lambda w: w.lead_braking}
+    monkeypatch.setattr(
+        ACCEnv, "observation", lambda env: {**original(env), **{k: f(env.world) for k, f in truth.items()}}
+    )
+    starts = draw_starts(config, load_lead_profile("stop_and_go"), 6, 5)
+    lazy = _OwnPerception()
+    records = run_drives(config, ShieldedLearnedACC(lazy, config), starts)
+    eager = _OwnPerception()
+    again = run_drives(config, ShieldedLearnedACC(_HeadOnly(eager), config), starts)
+    assert [(r.interventions, r.min_distance, r.jerk, r.collided) for r in records] == [
+        (r.interventions, r.min_distance, r.jerk, r.collided) for r in again
+    ]
+    checks = eager.q_frames  # every check of every drive read its frame once
+    assert not any(r.collided for r in records)
+    assert checks == 6 * 24 and sum(r.interventions for r in records) > 0
+    assert 6 * 12 <= lazy.q_frames < checks  # every decision, and only some checks between them

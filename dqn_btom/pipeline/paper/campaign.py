@@ -39,8 +39,8 @@ from dqn_btom.pipeline.safety import (
     ShieldedLearnedACC,
     draw_starts,
     run_drives,
-    summarise,
 )
+from dqn_btom.pipeline.safety_summary import summarise
 from dqn_btom.world import load_lead_profile
 
 DURATION = 30.0  # s a drive: the ACCA's three intervals of 10 s

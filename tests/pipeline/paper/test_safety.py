@@ -5,7 +5,7 @@ import pytest
 from dqn_btom.envs.shield_perception import PERCEPTION_FILE
 from dqn_btom.pipeline.paper import campaign, safety
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir
-from dqn_btom.pipeline.safety import upper_bound
+from dqn_btom.pipeline.safety_summary import upper_bound
 
 
 def _row(learned: int, classical: int, drives: int = 1000) -> dict:
