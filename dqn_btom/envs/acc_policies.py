@@ -132,12 +132,21 @@ class ShieldedACC:
         self.agent = agent
         shield = shield or ShieldConfig()
         self.clock = CheckClock(config, shield)
-        self.check, self.ticks = self.clock.check, self.clock.ticks
         period = config.decision_period
         bound = shield.error if error is None else lambda d: max(shield.error(d), error(d))
         lag = (shield.frames - 1) / 2 * config.world.dynamics.dt  # the frames' middle instant, before now
         self.shield = PerceivedDistanceShield(config.accelerations, period, shield, self.check, bound, lag)
         self.frames = shield.frames
+
+    @property
+    def check(self) -> float:
+        """Seconds between the shield's checks."""
+        return self.clock.check
+
+    @property
+    def ticks(self) -> int:
+        """The shield's checks per decision of the Q-network."""
+        return self.clock.ticks
 
     def env_config(self, config: ACCConfig) -> ACCConfig:
         """``config`` (the ACC's own) with a step per check, its info carrying the frames the shield

@@ -81,7 +81,7 @@ class ShieldConfig:
         for key in [f.name for f in fields(self) if f.name not in ("enabled", "frames")]:
             value = getattr(self, key)
             if value is None and key == "check_every":
-                continue  # twice a decision period, or once (acc_policies.checks)
+                continue  # twice a decision period, or once (envs/shield_clock.py, checks)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"acc shield {key} must be a finite number > 0, got {value}")
         frames, most = self.frames, MAX_FRAMES
@@ -221,7 +221,7 @@ class PerceivedDistanceShield:
     def pick(self, q_values: np.ndarray) -> int:
         """The action for the check last observed: the best-ranked safe one, else the hardest brake."""
         ranked = [int(a) for a in np.argsort(-np.asarray(q_values, dtype=np.float64), kind="stable")]
-        for action in ranked if self._gaps is not None else ():
+        for action in ranked:
             if self.keeps(action):
                 self.interventions += action != ranked[0]
                 return action

@@ -152,15 +152,15 @@ class ShieldedLearnedACC:
     ) -> list[int]:
         observations = [with_view(envs[i].observation(), envs[i], self.frames) for i in slots]
         before = [self._shields[i].shield.interventions for i in slots]
-        auxes, actions = self._check(envs, slots, observations)
-        for i, count, aux in zip(slots, before, auxes, strict=True):
+        readings, actions = self._check(envs, slots, observations)
+        for i, count, (perceived, seen) in zip(slots, before, readings, strict=True):
             world, record = envs[i].world, records[i]
             record.interventions += self._shields[i].shield.interventions - count
-            perceived, truth = ShieldedACC.perceived_distance(aux), _read_truth(world, self.frames)
+            truth = _read_truth(world, self.frames)
             record.perception_errors.append(perceived - truth)
             record.true_distances.append(truth)
             record.assumed_errors.append(self._shields[i].shield.error(perceived))
-            seen = ShieldedACC.brake_lights(aux)  # the drives render the lights as the lead brakes
+            # ``seen``: the lights as read; the drives render them as the lead brakes
             record.braking_frames += world.lead_braking
             record.lights_missed += world.lead_braking and seen is not True
             record.lights_read_dark += world.lead_braking and seen is False
@@ -170,16 +170,16 @@ class ShieldedLearnedACC:
 
     def _check(
         self, envs: Sequence[ACCEnv], slots: Sequence[int], observations: list[dict[str, Any]]
-    ) -> tuple[list[np.ndarray], list[int]]:
-        """Each live drive's affordances and shielded action. Through a perception of the shield's own,
-        the Q-network reads only the frames of the checks that need it: its decisions, and the checks
-        between them where the held action became unsafe (the same actions, fewer forward passes)."""
+    ) -> tuple[list[tuple[float, bool | None]], list[int]]:
+        """Each live drive's reading (the distance and brake lights) and shielded action. Through a
+        perception of the shield's own, the Q-network reads only the frames of the checks that need it: its
+        decisions, and the checks between them where the held action became unsafe (the same actions,
+        fewer forward passes)."""
         both = None if hasattr(self.agent, "aux_many") else self.agent.q_and_aux_many(observations)
         auxes = self.agent.aux_many(observations) if both is None else [aux for _, aux in both]
-        seen = ShieldedACC.perceived_distance, ShieldedACC.brake_lights
-        actions = [self._shields[i].keep_held(seen[0](aux), seen[1](aux), float(obs["speed"][0]),
-                                              envs[i].world.time)
-                   for i, obs, aux in zip(slots, observations, auxes, strict=True)]  # fmt: skip
+        readings = [(ShieldedACC.perceived_distance(aux), ShieldedACC.brake_lights(aux)) for aux in auxes]
+        actions = [self._shields[i].keep_held(*reading, float(obs["speed"][0]), envs[i].world.time)
+                   for i, obs, reading in zip(slots, observations, readings, strict=True)]  # fmt: skip
         open_ = [k for k, action in enumerate(actions) if action is None]
         if both is None:
             q_values = self.agent.q_many([observations[k] for k in open_]) if open_ else []
@@ -187,7 +187,7 @@ class ShieldedLearnedACC:
             q_values = [both[k][0] for k in open_]
         for k, q in zip(open_, q_values, strict=True):
             actions[k] = self._shields[slots[k]].rank(q)
-        return auxes, [int(a) for a in actions]
+        return readings, [int(a) for a in actions]
 
 
 def _read_truth(world: World, frames: int) -> float:
