@@ -7,6 +7,9 @@ import math
 from pathlib import Path
 from typing import Any
 
+from dqn_btom.pipeline.intervals import Interval
+from dqn_btom.pipeline.paper import verdict
+
 # (summary key, what it says, the key whose values back it up)
 TARGETS = (
     ("acc_tracking_met", "learned ACC holds stepped set gaps: mean error ≤ 0.3 s (1.2–4.4 s), "
@@ -66,13 +69,30 @@ def _wall_line(wall: Any, force: bool) -> str:
     return f"- Wall time of {what}: {wall / 60:.1f} min."
 
 
+RULE = (
+    "A bar on a mean over seeds is judged by the mean's 95% interval (percentile bootstrap over seeds): "
+    "met only where the whole interval clears it — with three seeds, the seeds' range, so every seed. "
+    "Each seed's value is in `summary.json` (`claims`). Collisions are counted, never averaged."
+)
+
+
+def _measured(summary: dict[str, Any], detail: str) -> str:
+    """A target's values: its cells with their intervals where it is judged by them, else as recorded."""
+    cells = [c for c in summary.get("claims", []) if c["target"] == detail]
+    if cells:
+        return ", ".join(f"{c['cell']}: {Interval.from_dict(c)}" for c in cells)
+    return _value(summary.get("targets", {}).get(detail))
+
+
 def headline(summary: dict[str, Any]) -> list[str]:
-    """Where and how long it ran, and every target with its verdict and measured values."""
-    wall = summary.get("wall_time_s")
+    """Where and how long it ran, how it compares with the published results, and every target with
+    its verdict and measured values."""
+    wall, machine = summary.get("wall_time_s"), summary.get("machine", "—")
     lines = [
         f"- Grid: `{summary.get('grid', {}).get('name', '—')}`; runs in `{summary.get('runs', '—')}`.",
-        f"- Machine: {summary.get('machine', '—')}; finished {summary.get('finished_at', '—')}.",
+        f"- Machine: {machine}; finished {summary.get('finished_at', '—')}.",
         _wall_line(wall, bool(summary.get("force"))),
+        *(f"- {verdict.line(v, machine)}." for v in summary.get("verdict", [])),
         "",
         "| target | met | measured |",
         "|---|---|---|",
@@ -81,7 +101,24 @@ def headline(summary: dict[str, Any]) -> list[str]:
     for key, what, detail in TARGETS:
         if key in found:
             met = "yes" if found[key] else "**no**"
-            lines.append(f"| {what} | {met} | {_value(found.get(detail))} |")
+            lines.append(f"| {what} | {met} | {_measured(summary, detail)} |")
+    return [*lines, "", RULE]
+
+
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "**no**"
+
+
+def _against_published(summary: dict[str, Any]) -> list[str]:
+    """Per published reproduction, every quantity both claim: the two intervals and whether they overlap."""
+    lines = []
+    for found in summary.get("verdict", []):
+        lines += ["", f"## Against the published results: {found['published']}", ""]
+        lines += ["| target | cell | yours | published | overlap |", "|---|---|---|---|---|"]
+        lines += [
+            f"| {r['target']} | {r['cell']} | {r['yours']} | {r['published']} | {_yes(r['agree'])} |"
+            for r in found["rows"]
+        ]
     return lines
 
 
@@ -118,4 +155,5 @@ def write(summary: dict[str, Any], path: Path) -> None:
     lines += _section(results / "safety.md", "The safety campaign: every lead preset")
     lines += _section(results / "table1.md", "Table 1")
     lines += _section(results / "ablations.md", "Every assistant against the oracle")
+    lines += _against_published(summary)
     path.write_text("\n".join(lines) + "\n")

@@ -15,46 +15,33 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from dqn_btom.controllers import BASELINES
 from dqn_btom.pipeline import runs
-from dqn_btom.pipeline.paper import campaign, figures, moving_traffic, page, safety, tracking
+from dqn_btom.pipeline.intervals import Claim, all_met, over_seeds
+from dqn_btom.pipeline.paper import campaign, figures, moving_traffic, page, safety, tracking, verdict
+from dqn_btom.pipeline.paper.claims import (
+    ASSISTANTS_ON,
+    BELIEF_OF_ORACLE,
+    LABELS,
+    ORACLE_OF_CLASSICAL,
+    PAPER_TABLE1,
+    TABLE1_CLEAR,
+    assistant_claims,
+    of,
+    points,
+    seed_ratios,
+    table1_claims,
+    tracking_claims,
+)
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir, acca_dir, accs, baselines_path, ceiling_path
 
-# Table 1 of the paper (clear weather only).
-PAPER_TABLE1 = {
-    "aggressive": {"success_rate": 0.6191, "mean_gap_success": 1.25, "fail_rate": 0.3809,
-                   "mean_gap_failure": 2.57, "gap_difference": 1.32},
-    "conservative": {"success_rate": 0.6346, "mean_gap_success": 4.31, "fail_rate": 0.3654,
-                     "mean_gap_failure": 6.07, "gap_difference": 1.76},
-}  # fmt: skip
 TABLE1_FIELDS = ("success_rate", "mean_gap_success", "fail_rate", "mean_gap_failure", "gap_difference")
-ASSISTANTS = ("fixed", "oracle", "belief_greedy", "dqn_pixels", "dqn_belief")
-# on the classical ACC only the assistant with the belief is trained (the extension, not the paper)
-ASSISTANTS_ON = {"learned": ASSISTANTS, "classical": (*BASELINES, "dqn_belief")}
-LABELS = {
-    "fixed": "fixed 5 s gap",
-    "oracle": "oracle (knows θ)",
-    "belief_greedy": "belief-greedy",
-    "dqn_pixels": "DQN, pixels only (the paper)",
-    "dqn_belief": "DQN, pixels + belief",
-}
-TARGET_RATIO = 0.95  # the DQN assistant with the belief against the oracle's success rate
-ORACLE_RATIO = 0.90  # the oracle on the learned ACC against the oracle on the classical ACC
 
 
 def _read_json(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"{path} is missing: run the reproduction (without --report-only) first")
     return json.loads(path.read_text())
-
-
-def _mean_std(values: list[float | None]) -> tuple[float, float]:
-    finite = [v for v in values if v is not None and math.isfinite(v)]
-    if not finite:
-        return math.nan, math.nan
-    return float(np.mean(finite)), float(np.std(finite))
 
 
 def collect(grid: Grid, root: Path) -> dict[str, Any]:
@@ -83,19 +70,31 @@ def collect(grid: Grid, root: Path) -> dict[str, Any]:
 
 
 def aggregate(metrics: dict[int, dict[str, Any]], fields: tuple[str, ...]) -> dict[str, float]:
-    """Mean and std over seeds of each field (undefined values left out)."""
+    """The mean over seeds of each field with its 95% interval (``key_low``, ``key_high``; undefined
+    values, such as the gap when an assistant never succeeded, left out)."""
     out = {}
     for key in fields:
-        mean, std = _mean_std([m.get(key) for m in metrics.values()])
-        out[key], out[f"{key}_std"] = mean, std
+        finite = [v for v in (m.get(key) for m in metrics.values()) if v is not None and math.isfinite(v)]
+        found = over_seeds(finite)
+        out[key], out[f"{key}_low"], out[f"{key}_high"] = found.point, found.low, found.high
     return out
 
 
 # ------------------------------------------------------------------------------ tables
-def _pct(value: float, std: float | None = None) -> str:
-    if not math.isfinite(value):
-        return "—"
-    return f"{value:.1%}" + (f" ± {std:.1%}" if std is not None and math.isfinite(std) else "")
+def _pct(value: float) -> str:
+    return f"{value:.1%}" if math.isfinite(value) else "—"
+
+
+def _pct_interval(key: str) -> Callable[[dict[str, Any]], str]:
+    """A row's rate with its 95% interval over seeds where it has one (the paper's rows have none)."""
+
+    def cell(row: dict[str, Any]) -> str:
+        low, high = row.get(f"{key}_low", math.nan), row.get(f"{key}_high", math.nan)
+        if not (math.isfinite(row[key]) and math.isfinite(low)):
+            return _pct(row[key])
+        return f"{row[key]:.1%} [{low:.1%}, {high:.1%}]"
+
+    return cell
 
 
 def _markdown(
@@ -138,7 +137,8 @@ def write_table1(rows: list[dict[str, Any]], grid: Grid, results: Path, more: Se
     lines = [
         "# Table 1: success and fail rate, and the mean set gap in each case",
         "",
-        f"Ours: mean ± std over seeds {list(grid.seeds)}; each seed is one evaluation run of "
+        f"Ours: mean over seeds {list(grid.seeds)} with its 95% bootstrap interval (with three seeds, "
+        "their range); each seed is one evaluation run of "
         "`experiment.eval_episodes` episodes from the initial 5 s set gap. The paper reports clear "
         "weather only. Gaps in s; difference = gap when failed − gap when successful.",
         "",
@@ -147,7 +147,7 @@ def write_table1(rows: list[dict[str, Any]], grid: Grid, results: Path, more: Se
         ("weather", _field("weather", str)),
         ("driver", _field("driver", str)),
         ("source", _field("source", str)),
-        ("success rate", lambda r: _pct(r["success_rate"], r.get("success_rate_std"))),
+        ("success rate [95% interval]", _pct_interval("success_rate")),
         ("gap when successful", _field("mean_gap_success", _num)),
         ("fail rate", _field("fail_rate", _pct)),
         ("gap when failed", _field("mean_gap_failure", _num)),
@@ -164,12 +164,11 @@ def ablation_rows(grid: Grid, data: dict[str, Any]) -> list[dict[str, Any]]:
         for weather in grid.weathers:
             for driver in grid.drivers:
                 cell = by_weather[weather][driver]
-                oracle = aggregate(cell["oracle"], ("success_rate",))["success_rate"]
                 for name in ASSISTANTS_ON[acc]:
-                    agg = aggregate(cell[name], fields)
-                    ratio = agg["success_rate"] / oracle if oracle > 0 else math.nan
-                    rows.append({"acc": acc, "weather": weather, "driver": driver, "assistant": name, **agg,
-                                 "of_oracle": ratio})  # fmt: skip
+                    ratio = over_seeds(seed_ratios(cell, name, grid.seeds))  # each seed on its own ACC
+                    rows.append({"acc": acc, "weather": weather, "driver": driver, "assistant": name,
+                                 **aggregate(cell[name], fields), "of_oracle": ratio.point,
+                                 "of_oracle_low": ratio.low, "of_oracle_high": ratio.high})  # fmt: skip
     return rows
 
 
@@ -184,10 +183,12 @@ def write_ablations(
     lines = [
         "# Ablations: which assistant suits the driver",
         "",
-        f"Success rate (intervals without an intervention), mean ± std over seeds {list(grid.seeds)}, every "
+        "Success rate (intervals without an intervention), mean over seeds "
+        f"{list(grid.seeds)} with its 95% bootstrap interval, every "
         "assistant evaluated on the same env (weather, driver, and the ACC: *learned* = the trained ACC "
         "of that weather and seed, as in the paper; *classical* = the constant-time-gap controller, which "
-        "holds any set gap) with the same evaluation seeds. *of oracle* = success rate / the oracle's.",
+        "holds any set gap) with the same evaluation seeds. *of oracle* = each seed's success rate / the "
+        "oracle's on the same seed's ACC, averaged over seeds.",
         "",
     ]
     lines += _markdown(
@@ -196,8 +197,8 @@ def write_ablations(
             ("weather", _field("weather", str)),
             ("driver", _field("driver", str)),
             ("assistant", lambda r: LABELS[r["assistant"]]),
-            ("success rate", lambda r: _pct(r["success_rate"], r["success_rate_std"])),
-            ("of oracle", _field("of_oracle", _pct)),
+            ("success rate [95% interval]", _pct_interval("success_rate")),
+            ("of oracle [95% interval]", _pct_interval("of_oracle")),
             ("mean set gap (s)", _field("mean_set_gap", _num)),
             ("interventions / min", _field("interventions_per_minute", _num)),
             ("collisions / interval", _field("collision_rate", _num)),
@@ -227,55 +228,35 @@ def write_ablations(
     (results / "ablations.md").write_text("\n".join(lines) + "\n")
 
 
-def targets(
-    grid: Grid, ablations: list[dict[str, Any]], table1: list[dict[str, Any]], data: dict[str, Any]
-) -> dict[str, Any]:
-    def ratios(acc: str) -> dict[str, float]:
-        return {
+def targets(grid: Grid, ablations: list[dict[str, Any]], data: dict[str, Any]) -> dict[str, Any]:
+    """The ACCA's targets, each judged by its cells' intervals over seeds (:mod:`.claims`), and the
+    learned ACC's collisions in its evaluation episodes (counted: any one fails it)."""
+    collisions = {w: [data["acc"][w][s]["collision_rate"] for s in grid.seeds] for w in grid.weathers}
+    assistants, table1 = assistant_claims(grid, data["acca"]), table1_claims(grid, data["acca"])
+    out = {
+        BELIEF_OF_ORACLE: points(assistants, BELIEF_OF_ORACLE),  # on each seed's own trained ACC
+        "dqn_belief_at_least_95pct_of_oracle": all_met(of(assistants, BELIEF_OF_ORACLE)),
+        "dqn_belief_of_oracle_on_the_classical_acc": {
             f"{r['driver']}/{r['weather']}": r["of_oracle"]
             for r in ablations
-            if r["assistant"] == "dqn_belief" and r["acc"] == acc
-        }
-
-    collisions = {w: [data["acc"][w][s]["collision_rate"] for s in grid.seeds] for w in grid.weathers}
-    learned = ratios("learned")
-    out = {
-        "dqn_belief_of_oracle": learned,  # the target: on the trained ACC of each weather and seed
-        "dqn_belief_at_least_95pct_of_oracle": all(
-            math.isfinite(v) and v >= TARGET_RATIO for v in learned.values()
-        ),
-        "dqn_belief_of_oracle_on_the_classical_acc": ratios("classical"),
+            if r["assistant"] == "dqn_belief" and r["acc"] == "classical"
+        },
         "acc_collision_rate_per_seed": collisions,
         "acc_no_collision": all(c == 0 for cs in collisions.values() for c in cs),
     }
-    if "classical" in data["acca"]:  # can the learned ACC carry out what the oracle suggests?
-        oracle = {
-            acc: {
-                f"{r['driver']}/{r['weather']}": r["success_rate"]
-                for r in ablations
-                if r["assistant"] == "oracle" and r["acc"] == acc
-            }
-            for acc in ("learned", "classical")
-        }
-        on_classical = oracle["classical"]
-        share = {
-            k: v / on_classical[k] if on_classical[k] > 0 else math.nan for k, v in oracle["learned"].items()
-        }
-        out["oracle_on_learned_of_classical"] = share
-        out["oracle_on_learned_at_least_90pct"] = all(
-            math.isfinite(v) and v >= ORACLE_RATIO for v in share.values()
-        )
-    learned_sources = {f"ours: {LABELS[n]}" for n in ("dqn_pixels", "dqn_belief")}
-    paper_rows = {
-        f"{r['driver']}/{r['source']}": r["success_rate"]
-        for r in table1
-        if r["weather"] == "clear_noon" and r["source"] in learned_sources
-    }
-    out["table1_clear_learned_acc_success"] = paper_rows
-    out["table1_clear_at_or_above_the_paper"] = all(
-        v >= PAPER_TABLE1[key.split("/")[0]]["success_rate"] for key, v in paper_rows.items()
-    )
+    if "classical" in data["acca"]:
+        out[ORACLE_OF_CLASSICAL] = points(assistants, ORACLE_OF_CLASSICAL)
+        out["oracle_on_learned_at_least_90pct"] = all_met(of(assistants, ORACLE_OF_CLASSICAL))
+    out[TABLE1_CLEAR] = points(table1, TABLE1_CLEAR)
+    out["table1_clear_at_or_above_the_paper"] = all_met(table1)
     return out
+
+
+def claims(grid: Grid, data: dict[str, Any], held: list[dict[str, Any]]) -> list[Claim]:
+    """Every cell the targets judge by an interval, with each seed's value: what a reproduction
+    elsewhere is compared on (:mod:`.verdict`)."""
+    acca = data["acca"]
+    return [*tracking_claims(held), *assistant_claims(grid, acca), *table1_claims(grid, acca)]
 
 
 WALL_TIME_LIMIT_MIN = 30.0  # issue 10: `make reproduce FORCE=1` on 2 cores
@@ -292,8 +273,11 @@ def wall_time_targets(meta: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[str, Any]:
-    """Write the results folder; returns the summary (its paths relative to the working directory)."""
+def write(
+    grid: Grid, root: Path, results: Path, meta: dict[str, Any], published: Path | None = None
+) -> dict[str, Any]:
+    """Write the results folder, set against the published results in ``published`` where given;
+    returns the summary (its paths relative to the working directory)."""
     meta = runs.portable(meta)
     data = collect(grid, root)
     results.mkdir(parents=True, exist_ok=True)
@@ -321,11 +305,12 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
     summary = {
         **meta,
         "targets": {
-            **targets(grid, ablations, table1, data),
+            **targets(grid, ablations, data),
             **tracking.acc_targets(held, moving, lead_rows),
             **campaign.targets(campaign_part),
             **wall_time_targets(meta),
         },
+        "claims": [c.as_dict() for c in claims(grid, data, held)],
         "table1": table1,
         "table1_moving_traffic": traffic,
         "ablations": ablations,
@@ -337,6 +322,7 @@ def write(grid: Grid, root: Path, results: Path, meta: dict[str, Any]) -> dict[s
         "control_ceiling": ceilings,
         "per_run": data,
     }
+    summary["verdict"] = verdict.verdicts(summary, published)
     runs.write_atomic(results / "summary.json", json.dumps(runs.finite(summary), indent=2, default=str))
     page.write(summary, results / "README.md")
     return summary

@@ -13,7 +13,8 @@ Stages, each a plain command a user could type:
 4. the safety campaign (:mod:`dqn_btom.pipeline.paper.campaign`): every lead preset, both weathers, every
    seed's learned ACC through its shield beside the classical controller, ``safety_drives`` drives per
    lead and weather; then Table 1 in moving traffic (:mod:`dqn_btom.pipeline.paper.moving_traffic`);
-5. :mod:`dqn_btom.pipeline.paper.report`: figures, tables and ``summary.json`` in the results folder.
+5. :mod:`dqn_btom.pipeline.paper.report`: figures, tables and ``summary.json`` in the results folder,
+   and the verdict against the published results (:mod:`dqn_btom.pipeline.paper.verdict`).
 
 Run folders are ``<runs>/<grid>/acc/<weather>-seed<k>`` and
 ``<runs>/<grid>/acca/<driver>-<weather>-belief_<True|False>[-classical]-seed<k>``. Every run is started with
@@ -42,7 +43,7 @@ from dqn_btom.pipeline import cli, launch, machine, runs
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline.cli import explained, sweep_combinations, task_overrides
 from dqn_btom.pipeline.evaluate import SEEDS, evaluate_baselines_on, moving_lead_tracking
-from dqn_btom.pipeline.paper import campaign, moving_traffic
+from dqn_btom.pipeline.paper import campaign, moving_traffic, verdict
 from dqn_btom.pipeline.paper.grid import (
     ACC_RUN,
     ACCA_RUN,
@@ -202,16 +203,24 @@ def run_dirs(grid: Grid, root: Path) -> list[Path]:
 
 
 def reproduce(
-    grid: Grid, runs_root: Path, results: Path, force: bool = False, how: launch.Launch | None = None
+    grid: Grid,
+    runs_root: Path,
+    results: Path,
+    force: bool = False,
+    how: launch.Launch | None = None,
+    published: Path | None = None,
 ) -> dict[str, Any]:
-    """Train what is not trained yet, evaluate, write ``results``; one grid at a time per runs folder."""
+    """Train what is not trained yet, evaluate, write ``results`` (set against the published results in
+    ``published``); one grid at a time per runs folder."""
     root = (runs_root / grid.name).resolve()
     how = how or default_launch(grid)
     with launch.exclusive(root, "dqn-btom-reproduce"):
-        return _reproduce(replace(grid, jobs=how.jobs), root, results, force, how)
+        return _reproduce(replace(grid, jobs=how.jobs), root, results, force, how, published)
 
 
-def _reproduce(grid: Grid, root: Path, results: Path, force: bool, how: launch.Launch) -> dict[str, Any]:
+def _reproduce(
+    grid: Grid, root: Path, results: Path, force: bool, how: launch.Launch, published: Path | None
+) -> dict[str, Any]:
     from dqn_btom.pipeline.paper import report
 
     started = time.perf_counter()
@@ -252,10 +261,12 @@ def _reproduce(grid: Grid, root: Path, results: Path, force: bool, how: launch.L
         "machine": machine.describe(),
         "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
-    summary = report.write(grid, root, results, meta)
+    summary = report.write(grid, root, results, meta, published)
     _update_readme(summary, results)
     print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min); Table 1, clear weather:")
     print("\n".join(headline(summary)), flush=True)
+    for text in verdict.lines(summary, published):
+        print(text, flush=True)
     return summary
 
 
@@ -286,6 +297,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--results", default="results", help="where figures, tables and summary go")
     parser.add_argument("--force", action="store_true", help="retrain every run")
     parser.add_argument("--report-only", action="store_true", help="only rewrite the results folder")
+    parser.add_argument(
+        "--published", default=str(verdict.PUBLISHED), help="the published results to compare with"
+    )
+    parser.add_argument(
+        "--publish",
+        action="store_true",
+        help="keep the results folder's claims as the published results of this CPU type, and stop",
+    )
     launch.add_arguments(parser)
     args = parser.parse_args(argv)
     try:
@@ -293,16 +312,24 @@ def main(argv: Sequence[str] | None = None) -> None:
         how = launch.from_arguments(args, grid.threads, grid.jobs)
     except (ValueError, TypeError) as error:
         parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
+    if args.publish:
+        try:
+            path = verdict.publish_file(Path(args.results) / "summary.json", Path(args.published))
+        except ValueError as error:
+            parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
+        print(f"published the claims of {args.results}/summary.json as {path}")
+        return
     root = (Path(args.runs) / grid.name).resolve()
     try:
         check_stages(grid, root)
     except ValueError as error:
         parser.exit(2, f"dqn-btom-reproduce: error: grid file {args.grid}, {error}\n")
     try:
+        published = Path(args.published)
         if args.report_only:
-            _report_only(grid, root, Path(args.results))
+            _report_only(grid, root, Path(args.results), published)
             return
-        reproduce(grid, Path(args.runs), Path(args.results), force=args.force, how=how)
+        reproduce(grid, Path(args.runs), Path(args.results), force=args.force, how=how, published=published)
     except launch.GridBusyError as error:
         parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
     except FileNotFoundError as error:
@@ -311,14 +338,16 @@ def main(argv: Sequence[str] | None = None) -> None:
         parser.exit(1, f"dqn-btom-reproduce: {error}\nrerun to resume: the finished runs are reused\n")
 
 
-def _report_only(grid: Grid, root: Path, results: Path) -> None:
+def _report_only(grid: Grid, root: Path, results: Path, published: Path | None = None) -> None:
     """Rewrite ``results`` from the runs there are (FileNotFoundError naming the first one missing)."""
     from dqn_btom.pipeline.paper import report
 
     held = launch.exclusive(root, "dqn-btom-reproduce --report-only") if root.is_dir() else nullcontext()
     with held:  # no runs folder: report.write names the first run missing, and no folder is made
-        summary = report.write(grid, root, results, {"grid": asdict(grid), "runs": str(root)})
+        summary = report.write(grid, root, results, {"grid": asdict(grid), "runs": str(root)}, published)
     _update_readme(summary, results)
+    for text in verdict.lines(summary, published):
+        print(text, flush=True)
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from dqn_btom.pipeline.evaluate import MOVING_ABOVE
+from dqn_btom.pipeline.intervals import Interval, over_seeds
 from dqn_btom.pipeline.paper import braking_trace
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir
 
@@ -43,15 +44,16 @@ def tracking_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) ->
         for i, ceiling in enumerate(ceilings[weather]["tracking"]["rows"]):
             held = [_number(seed_rows[i]["held"]) for seed_rows in per_seed]
             error = [_number(seed_rows[i]["error"]) for seed_rows in per_seed]
-            goal = ceiling["set_gap"]
+            goal, judged = ceiling["set_gap"], over_seeds(error)
             rows.append(
                 {
                     "weather": weather,
                     "set_gap": goal,
                     "held": float(np.mean(held)),
                     "held_std": float(np.std(held)),
-                    "error": float(np.mean(error)),
-                    "error_std": float(np.std(error)),
+                    "error": judged.point,
+                    "error_low": judged.low,
+                    "error_high": judged.high,
                     "error_per_seed": error,
                     "collisions": sum(seed_rows[i]["collision"] for seed_rows in per_seed),
                     "classical_held": _number(ceiling["held"]),
@@ -130,7 +132,8 @@ def safety_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) -> l
 
 
 def _met(row: dict[str, Any]) -> bool:
-    return row["error"] <= row["bound"] and row["collisions"] == 0  # False for NaN too
+    """The seeds' interval within the bound, and no drive collided (False for NaN too)."""
+    return row["error_high"] <= row["bound"] and row["collisions"] == 0
 
 
 def acc_targets(
@@ -138,7 +141,7 @@ def acc_targets(
 ) -> dict[str, Any]:
     return {
         "acc_tracking_error": {f"{r['weather']}/{r['set_gap']:g}": r["error"] for r in tracking},
-        "acc_tracking_met": all(_met(r) for r in tracking),
+        "acc_tracking_met": bool(tracking) and all(_met(r) for r in tracking),
         "acc_tracking_moving_error_per_seed": {
             f"{r['weather']}/{r['lead']}": r["error_per_seed"] for r in moving
         },
@@ -192,15 +195,15 @@ def markdown(
         return f"{value:.2f}" if math.isfinite(value) else "—"
 
     lines = [
-        "| weather | set gap (s) | held (s) | mean abs error (s) | per seed | bound "
+        "| weather | set gap (s) | held (s) | mean abs error [95% interval] (s) | per seed | bound "
         "| classical held / error |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in tracking:
-        ok = "✓" if _met(r) else "✗"
+        ok, error = "✓" if _met(r) else "✗", Interval(r["error"], r["error_low"], r["error_high"])
         lines.append(
             f"| {r['weather']} | {r['set_gap']:g} | {num(r['held'])} ± {num(r['held_std'])} | "
-            f"{num(r['error'])} {ok} | {' / '.join(num(e) for e in r['error_per_seed'])} | "
+            f"{error} {ok} | {' / '.join(num(e) for e in r['error_per_seed'])} | "
             f"≤ {r['bound']:g} | {num(r['classical_held'])} / {num(r['classical_error'])} |"
         )
     lines += [
@@ -243,7 +246,8 @@ def markdown(
 
 INTRO = (
     "The learned ACC (each seed's `best.pt`) after a 1 s step of the set gap from steady following "
-    "behind the paper's lead: mean |held − set| over 20–40 s, mean over the seeds; beside it the "
+    "behind the paper's lead: mean |held − set| over 20–40 s, mean over the seeds with its 95% bootstrap "
+    "interval (met where the interval's upper end is within the bound); beside it the "
     "true-state classical controller on the same actions. Then collisions per 30 s episode behind "
     "each lead profile (set gaps drawn from [1.2, 7] s)."
 )

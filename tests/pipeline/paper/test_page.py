@@ -40,3 +40,30 @@ def test_the_readme_block_between_the_markers_is_rewritten_and_the_rest_kept(tmp
     plain = tmp_path / "PLAIN.md"
     plain.write_text("no markers\n")
     assert not update_readme(summary, plain) and plain.read_text() == "no markers\n"
+
+
+def test_a_target_judged_by_intervals_shows_each_cell_with_its_interval_and_the_published_comparison(
+    tmp_path,
+):
+    claims = [
+        {"target": "table1_clear_learned_acc_success", "cell": "aggressive/ours", "per_seed": [0.5, 0.6],
+         "point": 0.55, "low": 0.5, "high": 0.6, "bar": 0.619, "at_least": True, "met": False},
+    ]  # fmt: skip
+    verdict = {
+        "published": "Other CPU", "published_at": "2026-12-01", "this_run": False, "agree": 0, "of": 1,
+        "rows": [{"target": "table1_clear_learned_acc_success", "cell": "aggressive/ours",
+                  "yours": "0.55 [0.50, 0.60]", "published": "0.70 [0.65, 0.75]", "agree": False}],
+    }  # fmt: skip
+    summary = {
+        "machine": "Some CPU",
+        "targets": {"table1_clear_at_or_above_the_paper": False, "table1_clear_learned_acc_success": {}},
+        "claims": claims,
+        "verdict": [verdict],
+    }
+    write(summary, tmp_path / "README.md")
+    page = (tmp_path / "README.md").read_text()
+    assert "| **no** | aggressive/ours: 0.55 [0.50, 0.60] |" in page
+    assert "agrees with the published results on 0 of 1 quantities" in page and "published: Other CPU" in page
+    assert "## Against the published results: Other CPU" in page
+    assert "| 0.55 [0.50, 0.60] | 0.70 [0.65, 0.75] | **no** |" in page
+    assert "whole interval clears it" in page  # the rule is stated where the verdicts are

@@ -53,9 +53,9 @@ def fake_data(
     return {"acc": acc, "acca": acca}
 
 
-def test_aggregate_is_the_mean_and_std_over_seeds_leaving_undefined_values_out():
+def test_aggregate_is_the_mean_over_seeds_and_its_interval_leaving_undefined_values_out():
     out = aggregate({0: {"x": 1.0}, 1: {"x": 3.0}, 2: {"x": None}, 3: {"x": math.nan}}, ("x",))
-    assert out == {"x": pytest.approx(2.0), "x_std": pytest.approx(1.0)}
+    assert out == {"x": pytest.approx(2.0), "x_low": pytest.approx(1.0), "x_high": pytest.approx(3.0)}
     assert math.isnan(aggregate({0: {"x": None}}, ("x",))["x"])
 
 
@@ -75,7 +75,7 @@ def test_table1_puts_the_papers_clear_weather_rows_beside_ours():
 @pytest.mark.parametrize(("dqn", "met"), [(0.86, True), (0.85, False)])  # 0.95 * 0.9 = 0.855
 def test_the_oracle_target_is_met_only_at_95_percent_in_every_cell(dqn, met):
     data = fake_data(dqn)
-    result = targets(GRID, ablation_rows(GRID, data), table1_rows(GRID, data), data)
+    result = targets(GRID, ablation_rows(GRID, data), data)
     assert result["dqn_belief_at_least_95pct_of_oracle"] is met
     assert result["dqn_belief_of_oracle"]["aggressive/wet_sunset"] == pytest.approx(dqn / 0.9)
     assert (
@@ -85,16 +85,14 @@ def test_the_oracle_target_is_met_only_at_95_percent_in_every_cell(dqn, met):
 
 def test_a_single_acc_collision_fails_the_no_collision_target():
     data = fake_data(0.9)
-    assert targets(GRID, ablation_rows(GRID, data), table1_rows(GRID, data), data)["acc_no_collision"] is True
+    assert targets(GRID, ablation_rows(GRID, data), data)["acc_no_collision"] is True
     data["acc"]["wet_sunset"][1]["collision_rate"] = 0.1
-    assert (
-        targets(GRID, ablation_rows(GRID, data), table1_rows(GRID, data), data)["acc_no_collision"] is False
-    )
+    assert targets(GRID, ablation_rows(GRID, data), data)["acc_no_collision"] is False
 
 
 def test_an_oracle_that_never_succeeds_gives_no_ratio_and_no_target():
     data = fake_data(0.0, oracle=0.0)
-    result = targets(GRID, ablation_rows(GRID, data), table1_rows(GRID, data), data)
+    result = targets(GRID, ablation_rows(GRID, data), data)
     assert all(math.isnan(v) for v in result["dqn_belief_of_oracle"].values())
     assert result["dqn_belief_at_least_95pct_of_oracle"] is False
 
@@ -106,7 +104,7 @@ def test_the_oracle_on_the_learned_acc_is_held_to_90_percent_of_the_oracle_on_th
         for cell in by_driver.values():
             for metrics in cell["oracle"].values():
                 metrics["success_rate"] = learned
-    result = targets(GRID, ablation_rows(GRID, data), table1_rows(GRID, data), data)
+    result = targets(GRID, ablation_rows(GRID, data), data)
     assert result["oracle_on_learned_of_classical"]["conservative/wet_sunset"] == pytest.approx(learned / 0.9)
     assert result["oracle_on_learned_at_least_90pct"] is met
 
@@ -116,7 +114,7 @@ def test_the_oracle_on_the_learned_acc_is_held_to_90_percent_of_the_oracle_on_th
 )
 def test_table1s_learned_acc_rows_in_clear_weather_must_reach_the_papers(pixels, belief, met):
     data = fake_data(belief, dqn_pixels=pixels)
-    result = targets(GRID, ablation_rows(GRID, data), table1_rows(GRID, data), data)
+    result = targets(GRID, ablation_rows(GRID, data), data)
     assert len(result["table1_clear_learned_acc_success"]) == 4  # two drivers, pixels only and + belief
     assert result["table1_clear_at_or_above_the_paper"] is met
 
@@ -141,3 +139,15 @@ def test_the_wall_time_target_judges_only_a_run_from_nothing(meta, expected):
     assert found.keys() == expected.keys()
     for key, value in expected.items():
         assert found[key] == pytest.approx(value) if isinstance(value, float) else found[key] is value
+
+
+def test_a_ratio_to_the_oracle_is_taken_seed_by_seed_so_one_collapsed_seed_fails_the_bar():
+    data = fake_data(0.9)  # 0.9 / 0.9 on every seed: met
+    assert targets(GRID, ablation_rows(GRID, data), data)["dqn_belief_at_least_95pct_of_oracle"] is True
+    data["acca"]["learned"]["wet_sunset"]["conservative"]["dqn_belief"][0]["success_rate"] = 0.45
+    result = targets(GRID, ablation_rows(GRID, data), data)
+    assert result["dqn_belief_of_oracle"]["conservative/wet_sunset"] == pytest.approx(0.75)  # (0.5 + 1) / 2
+    assert result["dqn_belief_at_least_95pct_of_oracle"] is False
+    rows = [r for r in ablation_rows(GRID, data) if r["assistant"] == "dqn_belief" and r["acc"] == "learned"]
+    collapsed = next(r for r in rows if (r["driver"], r["weather"]) == ("conservative", "wet_sunset"))
+    assert (collapsed["of_oracle_low"], collapsed["of_oracle_high"]) == pytest.approx((0.5, 1.0))

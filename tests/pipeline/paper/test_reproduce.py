@@ -103,6 +103,22 @@ def test_report_only_names_the_missing_runs_in_one_line(tmp_path, capsys):
     assert "metrics.json is missing: run the reproduction" in err and len(err.strip().splitlines()) == 1
 
 
+def test_publish_keeps_a_summarys_claims_for_its_cpu_type_and_a_missing_one_is_one_line(tmp_path, capsys):
+    results, published = tmp_path / "results", tmp_path / "published"
+    args = ["--results", str(results), "--published", str(published), "--publish"]
+    with pytest.raises(SystemExit) as exit_info:
+        main(args)
+    assert exit_info.value.code == 2 and not published.exists()
+    assert "summary.json is missing: reproduce first" in capsys.readouterr().err
+    results.mkdir()
+    claim = {"target": "t", "cell": "c", "per_seed": [1.0, 1.0], "point": 1.0, "low": 1.0, "high": 1.0}
+    machine = "AMD EPYC, x86_64, AVX2, 2 cores, Python 3.11.7"
+    (results / "summary.json").write_text(json.dumps({"machine": machine, "claims": [claim]}))
+    main(args)
+    assert "as " + str(published / "amd-epyc-x86_64-avx2.json") in capsys.readouterr().out
+    assert json.loads((published / "amd-epyc-x86_64-avx2.json").read_text())["claims"] == [claim]
+
+
 def test_each_acca_sweep_drives_with_the_acc_of_its_weather_and_seed(tmp_path):
     grid = Grid(
         "g", "quick", (0, 1), ("clear_noon", "wet_sunset"), ("aggressive",), overrides=("lead=constant",)
@@ -200,6 +216,13 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
     assert {k: kept[k] for k in ("wall_time_s", "machine", "commands", "finished_at")} == {
         k: measured[k] for k in ("wall_time_s", "machine", "commands", "finished_at")
     }
+    # the verdict (issue 42): nothing published here yet, then this run published and compared with
+    assert "no published results in results/published/" in again.stdout
+    reproduce(tmp_path, "--publish")
+    compared = reproduce(tmp_path, "--runs", "runs", "--results", "results", "--report-only").stdout
+    count = len(kept["claims"])  # one seed: no interval, so no quantity can agree
+    assert count > 0 and f"agrees with the published results on 0 of {count} quantities" in compared
+    assert "the published run is this one" in (results / "README.md").read_text()
     # the same grid through submitit's local executor (issue 44: `make reproduce-quick
     # LAUNCHER=submitit_local`): one process per job, logged as on a cluster, the same numbers
     (tmp_path / "submitit").mkdir()

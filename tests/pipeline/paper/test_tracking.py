@@ -39,13 +39,21 @@ def test_the_bound_is_looser_beyond_5_s():
     assert [tracking_bound(g) for g in (1.2, 4.4, 5.1, 6.0)] == [0.3, 0.3, 0.45, 0.45]
 
 
-def test_tracking_is_met_when_every_set_gaps_mean_error_is_within_its_bound():
-    rows = tracking_rows(GRID, data((0.2, 0.1, 0.5), (0.3, 0.2, 0.3)), CEILINGS)
-    assert [r["error"] for r in rows] == pytest.approx([0.25, 0.15, 0.4])
+def test_tracking_is_met_when_every_set_gaps_interval_over_seeds_lies_within_its_bound():
+    rows = tracking_rows(GRID, data((0.2, 0.1, 0.4), (0.3, 0.2, 0.3)), CEILINGS)
+    assert [r["error"] for r in rows] == pytest.approx([0.25, 0.15, 0.35])
+    assert [r["error_high"] for r in rows] == pytest.approx([0.3, 0.2, 0.4])  # two seeds: the worse one
     assert rows[0]["classical_held"] == pytest.approx(1.25) and rows[2]["bound"] == 0.45
     assert acc_targets(rows, [], [])["acc_tracking_met"] is True
     worse = tracking_rows(GRID, data((0.2, 0.1, 0.5), (0.5, 0.2, 0.3)), CEILINGS)  # 1.2 s: 0.35 > 0.3
     assert acc_targets(worse, [], [])["acc_tracking_met"] is False
+
+
+def test_a_mean_within_the_bound_does_not_meet_it_while_one_seed_lies_beyond():
+    rows = tracking_rows(GRID, data((0.1, 0.1, 0.5), (0.1, 0.1, 0.3)), CEILINGS)  # 6 s: mean 0.4 <= 0.45
+    assert rows[2]["error"] == pytest.approx(0.4) and rows[2]["error_high"] == pytest.approx(0.5)
+    assert acc_targets(rows, [], [])["acc_tracking_met"] is False
+    assert "0.40 [0.30, 0.50] ✗" in markdown(rows, [], [])[4]
 
 
 def test_a_collided_drive_fails_tracking_and_shows_as_undefined():

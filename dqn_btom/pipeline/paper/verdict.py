@@ -1,0 +1,108 @@
+"""A reproduction set against the published ones: for every quantity the report claims (a target's
+cell, :mod:`.claims`), whether this machine's 95% interval over seeds and the published one overlap, and
+one line for the lot, with the CPU of each side. The published results are the claims of a committed
+reproduction, one file per CPU type (``results/published/<cpu>.json``, written by ``dqn-btom-reproduce
+--publish``), so a user whose run misses a bar can tell their machine's draw from the package's fault.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from dqn_btom.pipeline import runs
+from dqn_btom.pipeline.intervals import Interval
+
+PUBLISHED = Path("results/published")
+
+
+def cpu_type(machine: str) -> str:
+    """A file name for a machine's CPU type: its model, architecture and vector units, the cores and
+    Python left out ("AMD EPYC, x86_64, AVX2, 2 cores, Python 3.11.7" -> "amd-epyc-x86_64-avx2")."""
+    parts = [p for p in machine.split(", ") if not p.endswith(" cores") and not p.startswith("Python ")]
+    return re.sub(r"[^a-z0-9_]+", "-", " ".join(parts).lower()).strip("-") or "unknown"
+
+
+def publish(summary: dict[str, Any], folder: Path = PUBLISHED) -> Path:
+    """Keep ``summary``'s claims as the published results of its CPU type; returns the file."""
+    if not summary.get("claims"):
+        raise ValueError("the summary has no claims to publish: write it with this version's report first")
+    record = {k: summary.get(k) for k in ("machine", "finished_at", "wall_time_s")}
+    grid = summary.get("grid")
+    record |= {"grid": grid.get("name") if isinstance(grid, dict) else grid, "claims": summary["claims"]}
+    path = folder / f"{cpu_type(str(summary.get('machine', '')))}.json"
+    runs.write_atomic(path, json.dumps(runs.finite(record), indent=1) + "\n")
+    return path
+
+
+def publish_file(summary_path: Path, folder: Path = PUBLISHED) -> Path:
+    """:func:`publish` of a written ``summary.json``; ValueError in one line where there is none."""
+    try:
+        summary = json.loads(summary_path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{summary_path} is missing: reproduce first") from None
+    except ValueError as error:  # not JSON
+        raise ValueError(f"{summary_path} is not a summary: {error}") from None
+    if not isinstance(summary, dict):
+        raise ValueError(f"{summary_path} is not a summary: no mapping at its top")
+    return publish(summary, folder)
+
+
+def _key(claim: dict[str, Any]) -> tuple[str, str]:
+    return claim["target"], claim["cell"]
+
+
+def compare(summary: dict[str, Any], published: dict[str, Any]) -> dict[str, Any]:
+    """Per quantity both claim: the two intervals and whether they overlap (a side without an interval
+    — a seed that collided, a single seed — does not agree)."""
+    theirs = {_key(c): c for c in published.get("claims", [])}
+    rows = []
+    for claim in summary.get("claims", []):
+        if _key(claim) not in theirs:
+            continue
+        yours, ref = Interval.from_dict(claim), Interval.from_dict(theirs[_key(claim)])
+        rows.append(
+            {"target": claim["target"], "cell": claim["cell"], "yours": str(yours), "published": str(ref),
+             "agree": yours.overlaps(ref)}
+        )  # fmt: skip
+    same = (published.get("machine"), published.get("finished_at")) == (
+        summary.get("machine"),
+        summary.get("finished_at"),
+    )
+    return {
+        "published": published.get("machine"),
+        "published_at": published.get("finished_at"),
+        "this_run": same,
+        "agree": sum(r["agree"] for r in rows),
+        "of": len(rows),
+        "rows": rows,
+    }
+
+
+def verdicts(summary: dict[str, Any], folder: Path | None) -> list[dict[str, Any]]:
+    """:func:`compare` against every published file in ``folder`` (none: nothing to compare)."""
+    if folder is None or not folder.is_dir():
+        return []
+    return [compare(summary, json.loads(path.read_text())) for path in sorted(folder.glob("*.json"))]
+
+
+def line(verdict: dict[str, Any], machine: str | None) -> str:
+    """The one line a reproduction ends with."""
+    note = "; the published run is this one" if verdict["this_run"] else ""
+    return (
+        f"Your reproduction agrees with the published results on {verdict['agree']} of {verdict['of']} "
+        f"quantities (95% intervals over seeds overlap; yours: {machine}; published: {verdict['published']}, "
+        f"{verdict['published_at']}{note})"
+    )
+
+
+def lines(summary: dict[str, Any], folder: Path | None) -> list[str]:
+    """What a reproduction prints at its end: one :func:`line` per published file, or that there was none."""
+    found = summary.get("verdict", [])
+    if not found:
+        return (
+            [] if folder is None else [f"no published results in {folder}/ to compare this reproduction with"]
+        )
+    return [line(v, summary.get("machine")) for v in found]
