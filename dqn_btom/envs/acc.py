@@ -12,6 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from dqn_btom import presets
+from dqn_btom.envs.frame_stack import FrameStack
 from dqn_btom.envs.rewards import ACCReward
 from dqn_btom.world import World, WorldConfig, load_lead_profile
 
@@ -59,6 +60,8 @@ class ACCConfig:
     # the dashcam frames of the last this many physics steps a step's info carries for a shield that
     # reads several (``info["shield_view"]``, :meth:`ACCEnv.shield_view`); 1: none
     shield_frames: int = 1
+    # the stacked frames this many steps apart (dqn_btom/envs/frame_stack.py); 1: each step's frame
+    stack_stride: int = 1
 
     def __post_init__(self) -> None:
         presets.require_finite(self, "acc")
@@ -87,8 +90,10 @@ class ACCConfig:
             raise ValueError(f"acc.near_set_gap must be >= 0, got {self.near_set_gap}")
         if self.set_gap is not None and self.set_gap <= 0:
             raise ValueError(f"acc.set_gap must be positive, got {self.set_gap}")
-        if self.frame_stack < 1:
-            raise ValueError(f"acc.frame_stack must be >= 1, got {self.frame_stack}")
+        if min(self.frame_stack, self.stack_stride) < 1:
+            raise ValueError(
+                f"acc.frame_stack, stack_stride must be >= 1: {self.frame_stack}, {self.stack_stride}"
+            )
         if not 1 <= self.shield_frames <= steps:
             raise ValueError(f"acc.shield_frames must lie in [1, {round(steps)}], got {self.shield_frames}")
         if (
@@ -187,12 +192,17 @@ class ACCEnv(gym.Env):
         )
         self.action_space = spaces.Discrete(len(config.accelerations))
         self._accelerations = tuple(float(a) for a in config.accelerations)
-        self._frames = np.zeros(self.observation_space["image"].shape, np.uint8)
+        self._stack = FrameStack(cam.height, cam.width, config.frame_stack, config.stack_stride)
         self._scratch = np.zeros((cam.height, cam.width, 3), np.uint8)
         self._lit = False  # whether the newest frame shows the brake lights lit (an affordance target)
         self.set_gap = config.set_gap if config.set_gap is not None else config.set_gap_range[0]
-        self._steps = 0
-        self._start_time = 0.0
+        self._steps, self._start_time = 0, 0.0
+
+    def restack(self, stride: int) -> None:
+        """Stack frames ``stride`` captures apart from now on (a learned ACC whose shield captures a frame
+        at each check, :class:`~dqn_btom.envs.acc_policies.LearnedACC`), restarted from the newest."""
+        self.config = replace(self.config, stack_stride=stride)
+        self._stack = self._stack.restrided(stride)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -233,9 +243,7 @@ class ACCEnv(gym.Env):
         self.world.reset(ego_speed=ego_speed, initial_distance=distance, start_time=start)
         self._start_time = start
         self._steps = 0
-        frame = self._render(self._scratch)
-        for k in range(self.config.frame_stack):  # the first frame fills the stack, as replay rebuilds it
-            self._frames[..., 3 * k : 3 * k + 3] = frame
+        self._stack.fill(self._render(self._scratch))
         return self.observation(), self._info(None)
 
     def step(self, action: int):
@@ -279,18 +287,15 @@ class ACCEnv(gym.Env):
 
     def capture_frame(self) -> None:
         """Render the newest frame into the stack (in place when there is no stack to shift)."""
-        if self.config.frame_stack == 1:
-            self._render(self._frames)
+        if self._stack.history.shape[-1] == 3:
+            self._render(self._stack.history)
             return
-        self._frames[..., :-3] = self._frames[..., 3:]
-        self._frames[..., -3:] = self._render(self._scratch)
+        self._stack.shift()[...] = self._render(self._scratch)
 
     def restart_stack(self) -> None:
         """Fill the stack with its newest frame, as :meth:`reset` does: the frames before a gap in the
         ACC's control (a driver who drove) are no longer a decision period apart."""
-        newest = self._frames[..., -3:].copy()
-        for k in range(self.config.frame_stack - 1):
-            self._frames[..., 3 * k : 3 * k + 3] = newest
+        self._stack.fill(self._stack.newest.copy())
 
     def shield_view(self, frames: int) -> tuple[np.ndarray, np.ndarray]:
         """The dashcam frames of the last ``frames`` physics steps, oldest first, the newest the
@@ -301,7 +306,7 @@ class ACCEnv(gym.Env):
         travel = np.zeros(frames)
         for k in range(frames - 1):
             _, travel[k] = self.world.render_recent(frames - 1 - k, self._shield_rng, images[k])
-        images[-1] = self._frames[..., -3:]
+        images[-1] = self._stack.newest
         return images, travel
 
     def _render(self, out: np.ndarray) -> np.ndarray:
@@ -312,12 +317,12 @@ class ACCEnv(gym.Env):
 
     def render(self) -> np.ndarray | None:
         if self.render_mode == "rgb_array":
-            return self._frames[..., -3:].copy()
+            return self._stack.newest.copy()
         return None
 
     def observation(self) -> dict[str, np.ndarray]:
         return {
-            "image": self._frames.copy(),
+            "image": self._stack.image(),
             "speed": np.array([self.world.ego_speed], np.float32),
             "set_gap": np.array([self.set_gap], np.float32),
         }

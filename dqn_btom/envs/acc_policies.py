@@ -280,8 +280,11 @@ class LearnedACC:
         self.shielded = (
             ShieldedACC(self.sees, acc_env.config, shield, self.error_bound) if shield.enabled else None
         )
-        # the ACC acts once per decision period, through its shield once per check (ShieldedACC)
+        # the ACC acts once per decision period, through its shield once per check (ShieldedACC), a frame
+        # captured at each check: a frame-stacked ACC's stack then skips the checks between its frames
         every = acc_env.config.decision_period if self.shielded is None else self.shielded.check
+        if self.shielded is not None and acc_env.config.frame_stack > 1:
+            acc_env.restack(self.shielded.ticks)
         self._period = round(every / acc_env.config.world.dynamics.dt)
         self._accelerations = acc_env.config.accelerations
         self._steps, self._accel, self._time = 0, 0.0, None

@@ -25,8 +25,12 @@ class CheckClock:
         self._tick, self._held, self._time = 0, 0, None
 
     def env_config(self, config: ACCConfig) -> ACCConfig:
-        """``config`` with a step per check: the env a controller through this shield drives."""
-        return replace(config, decision_period=self.check, max_steps=config.max_steps * self.ticks)
+        """``config`` with a step per check: the env a controller through this shield drives; a
+        frame-stacked ACC's frames still a decision period apart."""
+        stride = config.stack_stride * self.ticks if config.frame_stack > 1 else config.stack_stride
+        return replace(
+            config, decision_period=self.check, max_steps=config.max_steps * self.ticks, stack_stride=stride
+        )
 
     def reset(self) -> None:
         self._tick, self._time = 0, None
@@ -58,20 +62,14 @@ class CheckClock:
 
 def checks(config: ACCConfig, shield: ShieldConfig) -> tuple[float, int]:
     """The shield's check interval (s) on an ACC of ``config`` and the checks per decision (``check_every``
-    None: two, or one for a frame-stacked ACC); ValueError in one line where ``check_every`` does not
-    divide the decision period, or where frames stacked a period apart would be stacked a check apart."""
+    None: two); ValueError in one line where ``check_every`` does not divide the decision period. A
+    frame-stacked ACC is shown frames a period apart at every check (``ACCConfig.stack_stride``)."""
     period = config.decision_period
-    if shield.check_every is None:  # twice a period; once where the stacked frames are a period apart
-        ticks = 1 if config.frame_stack > 1 else 2
-        return period / ticks, ticks
+    if shield.check_every is None:  # twice a period
+        return period / 2, 2
     ticks = round(period / min(shield.check_every, period))
     if abs(ticks * shield.check_every - period) > 1e-9 and shield.check_every < period:
         raise ValueError(
             f"acc_shield.check_every must divide the decision period {period} s, got {shield.check_every}"
-        )
-    if ticks > 1 and config.frame_stack > 1:
-        raise ValueError(
-            f"acc_shield.check_every={shield.check_every} needs frame_stack 1 (the stacked frames are a "
-            f"decision period apart); set acc_shield.check_every={period}"
         )
     return period / ticks, ticks

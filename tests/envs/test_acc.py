@@ -48,6 +48,22 @@ def test_observation_holds_image_speed_and_set_gap():
     np.testing.assert_array_equal(obs2["image"][..., :3], obs["image"][..., 3:])  # the stack shifts
 
 
+def test_a_stack_stride_keeps_the_stacked_frames_that_many_steps_apart_and_restack_changes_it():
+    env = ACCEnv({"frame_stack": 2, "stack_stride": 2, "set_gap": 5.0, "decision_period": 0.5})
+    start, _ = env.reset(seed=0)
+    assert start["image"].shape == (72, 128, 6)
+    assert np.array_equal(start["image"][..., :3], start["image"][..., 3:])  # the first frame fills it
+    images = [start["image"]] + [env.step(HOLD)[0]["image"] for _ in range(3)]
+    for before, now in zip(images, images[2:], strict=False):  # frames two steps apart, newest last
+        np.testing.assert_array_equal(now[..., :3], before[..., 3:])
+    assert not np.array_equal(images[2][..., :3], images[1][..., 3:])  # not the step before
+    env.restack(1)  # one step apart from now on, the history restarted from the newest frame
+    restarted = env.observation()["image"]
+    assert np.array_equal(restarted[..., :3], restarted[..., 3:]) and env.config.stack_stride == 1
+    after = env.step(HOLD)[0]["image"]
+    np.testing.assert_array_equal(after[..., :3], restarted[..., 3:])
+
+
 def test_set_gap_is_drawn_per_episode_from_the_range_or_fixed():
     env = ACCEnv({"set_gap_range": [2.0, 3.0]})
     gaps = {env.reset(seed=s)[0]["set_gap"][0] for s in range(10)}
@@ -186,6 +202,7 @@ def test_truncated_at_the_step_or_time_limit(config, steps):
         ({"near_set_gap": -0.3}, "near_set_gap must be >= 0"),
         ({"brake_light_share": 1.5}, "brake_light_share must lie in"),
         ({"frame_stack": 0}, "frame_stack"),
+        ({"stack_stride": 0}, "stack_stride must be >= 1: 1, 0"),
         ({"world": {"lead": "warp"}}, "unknown lead 'warp'; valid"),
         ({"world": {"zones": {"red": 3.0}}}, "zone bounds must increase"),
         ({"reward": {"green": -1.0}}, "must be >= 0"),

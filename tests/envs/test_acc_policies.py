@@ -93,9 +93,7 @@ def test_a_check_interval_that_does_not_divide_the_decision_period_is_refused_in
     with pytest.raises(ValueError, match="check_every must divide the decision period 1.0 s, got 0.3"):
         ShieldedACC(PerfectPerception(), CONFIG, ShieldConfig(check_every=0.3))
     stacked = ACCConfig(world=CONFIG.world, set_gap_range=(1.2, 3.0), frame_stack=2)
-    with pytest.raises(ValueError, match="needs frame_stack 1"):
-        ShieldedACC(PerfectPerception(), stacked, ShieldConfig(check_every=0.5))
-    assert ShieldedACC(PerfectPerception(), stacked).ticks == 1  # the default for stacked frames
+    assert ShieldedACC(PerfectPerception(), stacked).ticks == 2  # stacked frames too: a stride keeps them
 
 
 def test_an_acc_without_an_affordance_head_is_refused_in_one_line():
@@ -186,6 +184,33 @@ def test_after_a_driver_hands_back_the_learned_acc_decides_at_once_on_a_fresh_fr
     assert len(seen) == 2
     env.world.step(acc.acceleration(env))
     assert len(seen) == 3 and not np.array_equal(seen[-1][..., :3], seen[-1][..., 3:])
+
+
+def test_a_frame_stacked_acc_checked_twice_a_period_is_shown_frames_a_period_apart_at_every_check(tmp_path):
+    from dqn_btom.dqn import DQNConfig, NetworkConfig, TrainConfig, train
+    from dqn_btom.envs.acc_policies import LearnedACC
+
+    config = ACCConfig(world=CONFIG.world, frame_stack=2)
+    train(
+        lambda: ACCEnv(config),
+        DQNConfig(batch_size=4, learning_starts=20, network=NetworkConfig(width=8), aux_weight=0.1),
+        TrainConfig(total_timesteps=40, eval_episodes=1, threads=1),
+        tmp_path,
+    )
+    env = ACCEnv(config)
+    acc = LearnedACC(str(tmp_path / "checkpoints" / "last.pt"), env)  # through its shield: twice a period
+    assert acc.shielded.ticks == 2 and env.config.stack_stride == 2
+    env.reset(seed=0)
+    seen = []
+    original = acc.sees.q_and_aux
+    acc.sees.q_and_aux = lambda obs: seen.append(obs["image"]) or original(obs)
+    steps = round(config.decision_period / config.world.dynamics.dt)
+    for _ in range(3 * steps):
+        env.world.step(acc.acceleration(env))
+    assert len(seen) == 6  # three periods, two checks each
+    for k in range(2, 6):  # each check's older frame is the newest of the check a period before
+        np.testing.assert_array_equal(seen[k][..., :3], seen[k - 2][..., 3:])
+        assert not np.array_equal(seen[k][..., :3], seen[k - 1][..., 3:])
 
 
 def test_a_shield_reading_four_frames_gets_the_last_four_steps_at_every_check_inside_the_acca_loop(

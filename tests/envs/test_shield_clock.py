@@ -1,4 +1,4 @@
-"""Where a shield's checks fall: twice a decision period unless the ACC stacks frames a period apart."""
+"""Where a shield's checks fall: twice a decision period, a stacked ACC's frames still a period apart."""
 
 import numpy as np
 
@@ -9,11 +9,18 @@ from dqn_btom.envs.shield_clock import CheckClock, checks
 CONFIG = ACCConfig()
 
 
-def test_the_shield_checks_twice_a_period_unless_the_acc_stacks_frames_a_period_apart():
+def test_the_shield_checks_twice_a_period_and_a_stacked_acc_still_sees_frames_a_period_apart():
     stacked = ACCConfig(world=CONFIG.world, set_gap_range=(1.2, 3.0), frame_stack=2)
-    assert checks(CONFIG, ShieldConfig()) == (0.5, 2)
-    assert checks(stacked, ShieldConfig()) == (1.0, 1)
+    assert checks(CONFIG, ShieldConfig()) == checks(stacked, ShieldConfig()) == (0.5, 2)
     assert checks(CONFIG, ShieldConfig(check_every=1.0)) == (1.0, 1)  # an override is taken as it is
+    checked = CheckClock(stacked, ShieldConfig()).env_config(stacked)
+    assert (checked.decision_period, checked.stack_stride, checked.max_steps) == (
+        0.5,
+        2,
+        2 * stacked.max_steps,
+    )
+    assert CheckClock(CONFIG, ShieldConfig()).env_config(CONFIG).stack_stride == 1  # one frame: no stride
+    assert CheckClock(stacked, ShieldConfig(check_every=1.0)).env_config(stacked).stack_stride == 1
 
 
 def test_the_clock_marks_each_periods_first_check_a_decision_and_puts_the_held_action_first_between():
