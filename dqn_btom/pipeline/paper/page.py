@@ -150,6 +150,10 @@ def write(summary: dict[str, Any], path: Path) -> None:
         "![Figure 4](figure4.png)",
         "",
         "![Figure 5](figure5.png)",
+        "",
+        "![Every assistant: each seed, the mean and its 95% interval](assistants.png)",
+        "",
+        "![The DQN assistants' performance profile](profile.png)",
     ]
     lines += _section(results / "acc_tracking.md", "The learned ACC: set-gap steps and braking leads")
     lines += _section(results / "safety.md", "The safety campaign: every lead preset")

@@ -18,7 +18,7 @@ from typing import Any
 from dqn_btom.controllers import BASELINES
 from dqn_btom.pipeline import runs
 from dqn_btom.pipeline.intervals import Claim, all_met, over_seeds
-from dqn_btom.pipeline.paper import campaign, figures, moving_traffic, page, safety, tracking, verdict
+from dqn_btom.pipeline.paper import campaign, figures, moving_traffic, page, safety, spread, tracking, verdict
 from dqn_btom.pipeline.paper.claims import (
     ASSISTANTS_ON,
     BELIEF_OF_ORACLE,
@@ -290,6 +290,8 @@ def write(
         }
     figures.figure4(grid, root, results / "figure4.png")
     figures.figure5(grid, root, results / "figure5.png")
+    spread.figure_assistants(grid, data["acca"], results / "assistants.png")
+    profiles = spread.figure_profile(grid, data["acca"], results / "profile.png")
     table1 = table1_rows(grid, data)
     traffic = moving_traffic.rows(grid, root, data["acca"])
     write_table1(table1, grid, results, moving_traffic.markdown(traffic))
@@ -311,6 +313,7 @@ def write(
             **wall_time_targets(meta),
         },
         "claims": [c.as_dict() for c in claims(grid, data, held)],
+        "profiles": profiles,
         "table1": table1,
         "table1_moving_traffic": traffic,
         "ablations": ablations,

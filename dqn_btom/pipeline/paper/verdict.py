@@ -30,8 +30,7 @@ def publish(summary: dict[str, Any], folder: Path = PUBLISHED) -> Path:
     if not summary.get("claims"):
         raise ValueError("the summary has no claims to publish: write it with this version's report first")
     record = {k: summary.get(k) for k in ("machine", "finished_at", "wall_time_s")}
-    grid = summary.get("grid")
-    record |= {"grid": grid.get("name") if isinstance(grid, dict) else grid, "claims": summary["claims"]}
+    record |= {"grid": _grid(summary), "claims": summary["claims"]}
     path = folder / f"{cpu_type(str(summary.get('machine', '')))}.json"
     runs.write_atomic(path, json.dumps(runs.finite(record), indent=1) + "\n")
     return path
@@ -81,11 +80,18 @@ def compare(summary: dict[str, Any], published: dict[str, Any]) -> dict[str, Any
     }
 
 
+def _grid(summary: dict[str, Any]) -> Any:
+    grid = summary.get("grid")
+    return grid.get("name") if isinstance(grid, dict) else grid
+
+
 def verdicts(summary: dict[str, Any], folder: Path | None) -> list[dict[str, Any]]:
-    """:func:`compare` against every published file in ``folder`` (none: nothing to compare)."""
+    """:func:`compare` against every file in ``folder`` published for the same grid (none: nothing to
+    compare; the quick grid's numbers mean nothing against the paper grid's)."""
     if folder is None or not folder.is_dir():
         return []
-    return [compare(summary, json.loads(path.read_text())) for path in sorted(folder.glob("*.json"))]
+    published = [json.loads(path.read_text()) for path in sorted(folder.glob("*.json"))]
+    return [compare(summary, p) for p in published if p.get("grid") == _grid(summary)]
 
 
 def line(verdict: dict[str, Any], machine: str | None) -> str:

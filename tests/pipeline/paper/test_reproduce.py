@@ -217,7 +217,7 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
         k: measured[k] for k in ("wall_time_s", "machine", "commands", "finished_at")
     }
     # the verdict (issue 42): nothing published here yet, then this run published and compared with
-    assert "no published results in results/published/" in again.stdout
+    assert "no published results of grid quick in results/published/" in again.stdout
     reproduce(tmp_path, "--publish")
     compared = reproduce(tmp_path, "--runs", "runs", "--results", "results", "--report-only").stdout
     count = len(kept["claims"])  # one seed: no interval, so no quantity can agree
