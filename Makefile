@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed-stamp
 LAUNCH  = $(if $(LAUNCHER),--launcher $(LAUNCHER)) $(if $(LAUNCHER_SET),--launcher-set $(LAUNCHER_SET)) \
           $(if $(JOBS),--jobs $(JOBS))
 
-.PHONY: venv lock test test-fast lint format bench tensorboard mutation reproduce reproduce-quick reproduce-population safety drive clean
+.PHONY: venv lock test test-fast lint format bench tensorboard mutation reproduce reproduce-ten-seeds reproduce-quick reproduce-population safety drive clean
 
 venv: $(STAMP)
 
@@ -70,6 +70,10 @@ reproduce-population: $(STAMP)
 	$(VENV)/bin/dqn-btom-population --grid grids/population.yaml --results results/population $(if $(FORCE),--force) $(LAUNCH)
 
 # The same pipeline on the quick preset: a couple of minutes, numbers that mean nothing.
+# the paper grid on ten seeds (issue 42), its runs of seeds 0-2 reused from `make reproduce`
+reproduce-ten-seeds: $(STAMP)
+	$(VENV)/bin/dqn-btom-reproduce --grid grids/paper.yaml --seeds 0,1,2,3,4,5,6,7,8,9 --results results/ten_seeds $(if $(FORCE),--force) $(LAUNCH)
+
 reproduce-quick: $(STAMP)
 	$(VENV)/bin/dqn-btom-reproduce --grid grids/quick.yaml --results results-quick $(if $(FORCE),--force) $(LAUNCH)
 

@@ -55,6 +55,9 @@ CASES = [
         "--launcher slurm --launcher-set: Could not override 'hydra.launcher.partiton'",
     ),
     (reproduce.main, ["--grid", PAPER_GRID, "--launcher-set", "n_jobs=abc"], "hydra.launcher.n_jobs=abc"),
+    (reproduce.main, ["--grid", PAPER_GRID, "--seeds", "0,1.5"], "--seeds must be comma-separated integers"),
+    (reproduce.main, ["--grid", PAPER_GRID, "--seeds", "0,-1"], "seeds must be distinct integers"),
+    (reproduce.main, ["--publish", "--results", "nowhere"], "nowhere/summary.json is missing"),
     # dqn-btom-population
     (population.main, ["--grid", "nowhere.yaml"], "grid file nowhere.yaml not found"),
     (population.main, ["--grid", "bad.yaml"], "grid file bad.yaml is not valid YAML"),

@@ -65,6 +65,14 @@ def load_grid_file(cls: type[T], path: str | Path, example: str, label: str) -> 
         raise type(error)(f"grid file {path}: {error}") from None
 
 
+def seeds_of(text: str) -> tuple[int, ...]:
+    """Seeds given on a command line: "0,1,2" as (0, 1, 2); ValueError in one line for anything else."""
+    try:
+        return tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise ValueError(f"--seeds must be comma-separated integers, got {text!r}") from None
+
+
 # Run-folder names; the sweeps fill the same templates with Hydra interpolations, so they cannot drift.
 ACC_RUN = "{weather}-seed{seed}"
 ACCA_RUN = "{driver}-{weather}-belief_{use_belief}{acc}-seed{seed}"

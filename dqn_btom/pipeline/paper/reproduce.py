@@ -56,6 +56,7 @@ from dqn_btom.pipeline.paper.grid import (
     accs,
     baselines_path,
     ceiling_path,
+    seeds_of,
 )
 from dqn_btom.pipeline.progress import GridProgress, stage_of
 from dqn_btom.pipeline.tasks import acc_driving
@@ -296,6 +297,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--runs", default="runs/reproduce", help="where the run folders go")
     parser.add_argument("--results", default="results", help="where figures, tables and summary go")
     parser.add_argument("--force", action="store_true", help="retrain every run")
+    parser.add_argument(
+        "--seeds", help="comma-separated seeds instead of the grid's (the runs of seeds it shares are reused)"
+    )
     parser.add_argument("--report-only", action="store_true", help="only rewrite the results folder")
     parser.add_argument(
         "--published", default=str(verdict.PUBLISHED), help="the published results to compare with"
@@ -307,11 +311,6 @@ def main(argv: Sequence[str] | None = None) -> None:
     )
     launch.add_arguments(parser)
     args = parser.parse_args(argv)
-    try:
-        grid = Grid.load(args.grid)
-        how = launch.from_arguments(args, grid.threads, grid.jobs)
-    except (ValueError, TypeError) as error:
-        parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
     if args.publish:
         try:
             path = verdict.publish_file(Path(args.results) / "summary.json", Path(args.published))
@@ -319,6 +318,13 @@ def main(argv: Sequence[str] | None = None) -> None:
             parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
         print(f"published the claims of {args.results}/summary.json as {path}")
         return
+    try:
+        grid = Grid.load(args.grid)
+        if args.seeds is not None:
+            grid = replace(grid, seeds=seeds_of(args.seeds))
+        how = launch.from_arguments(args, grid.threads, grid.jobs)
+    except (ValueError, TypeError) as error:
+        parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
     root = (Path(args.runs) / grid.name).resolve()
     try:
         check_stages(grid, root)

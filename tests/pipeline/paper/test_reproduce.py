@@ -4,15 +4,16 @@ import csv
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
 import pytest
 
 from dqn_btom import presets
-from dqn_btom.pipeline.paper.grid import Grid, acc_dir, acca_dir
+from dqn_btom.pipeline.paper.grid import Grid, acc_dir, acca_dir, seeds_of
 from dqn_btom.pipeline.paper.report import LABELS
-from dqn_btom.pipeline.paper.reproduce import evaluate_baselines, main, train_commands
+from dqn_btom.pipeline.paper.reproduce import evaluate_baselines, main, run_dirs, train_commands
 
 from ..one_line import refused
 from ..summaries import numbers
@@ -55,6 +56,17 @@ def test_a_bad_grid_fails_in_one_line(tmp_path, text, message):
     path.write_text(text)
     with pytest.raises((ValueError, TypeError), match=message):
         Grid.load(path)
+
+
+def test_seeds_given_on_the_command_line_replace_the_grids_and_keep_its_run_folders(tmp_path, capsys):
+    grid = Grid.load(GRIDS / "paper.yaml")
+    ten = replace(grid, seeds=seeds_of("0,1,2,3,4,5,6,7,8,9"))
+    assert set(run_dirs(grid, tmp_path)) < set(run_dirs(ten, tmp_path))  # seeds 0-2: the same runs, reused
+    for bad, message in (("0,x", "comma-separated integers, got '0,x'"), ("1,1", "distinct integers")):
+        with pytest.raises(SystemExit) as exit_info:
+            main(["--grid", str(GRIDS / "quick.yaml"), "--runs", str(tmp_path / "runs"), "--seeds", bad])
+        assert exit_info.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()
 
 
 def test_a_missing_grid_file_names_the_shipped_one(tmp_path):
