@@ -108,7 +108,6 @@ def lines(summary: dict[str, Any], folder: Path | None) -> list[str]:
     """What a reproduction prints at its end: one :func:`line` per published file, or that there was none."""
     found = summary.get("verdict", [])
     if not found:
-        return (
-            [] if folder is None else [f"no published results in {folder}/ to compare this reproduction with"]
-        )
+        where = f"no published results of grid {_grid(summary)} in {folder}/ to compare with"
+        return [] if folder is None else [where]
     return [line(v, summary.get("machine")) for v in found]

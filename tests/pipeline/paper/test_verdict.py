@@ -61,8 +61,10 @@ def test_publish_keeps_the_claims_per_cpu_type_and_every_published_file_is_compa
     assert [(v["published"].split(",")[0], v["agree"]) for v in found] == [("AMD EPYC", 1), ("Intel Xeon", 0)]
     assert verdicts(summary(), tmp_path / "none") == [] and verdicts(summary(), None) == []
     assert lines(summary(), tmp_path / "none") == [
-        f"no published results in {tmp_path / 'none'}/ to compare this reproduction with"
+        f"no published results of grid paper in {tmp_path / 'none'}/ to compare with"
     ]
+    quick = {**summary(claim("a", 0.85, 0.95)), "grid": {"name": "quick"}}
+    assert verdicts(quick, tmp_path / "published") == []  # another grid's results are not compared
 
 
 @pytest.mark.parametrize(
