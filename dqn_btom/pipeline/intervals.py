@@ -51,10 +51,6 @@ class Interval:
         return f"{self.point:.2f} [{self.low:.2f}, {self.high:.2f}]"
 
 
-def _finite(values: Sequence[float | None]) -> np.ndarray:
-    return np.array([v for v in values if v is not None and math.isfinite(v)], np.float64)
-
-
 def _mean_of_means(*groups: np.ndarray, axis: int = -1) -> np.ndarray:
     return np.mean([np.mean(g, axis=axis) for g in groups], axis=0)
 
@@ -63,11 +59,9 @@ def stratified(groups: Sequence[Sequence[float | None]]) -> Interval:
     """The mean over ``groups`` (cells) of each group's mean over its seeds, with the interval of the
     stratified bootstrap: each group's seeds resampled on their own. A group with a seed that is not
     finite (a drive that collided, a ratio to zero) makes the estimate undefined (NaN)."""
-    if not groups or any(len(g) == 0 for g in groups):
+    if not groups or any(len(g) == 0 or any(v is None or not math.isfinite(v) for v in g) for g in groups):
         return Interval(math.nan, math.nan, math.nan)
-    if any(v is None or not math.isfinite(v) for g in groups for v in g):
-        return Interval(math.nan, math.nan, math.nan)
-    samples = [_finite(g) for g in groups]
+    samples = [np.asarray(g, np.float64) for g in groups]
     point = float(_mean_of_means(*samples))
     if min(len(s) for s in samples) < 2:
         return Interval(point, math.nan, math.nan)

@@ -323,6 +323,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         if args.seeds is not None:
             grid = replace(grid, seeds=seeds_of(args.seeds))
         how = launch.from_arguments(args, grid.threads, grid.jobs)
+        verdict.load_published(published := Path(args.published))
     except (ValueError, TypeError) as error:
         parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
     root = (Path(args.runs) / grid.name).resolve()
@@ -331,7 +332,6 @@ def main(argv: Sequence[str] | None = None) -> None:
     except ValueError as error:
         parser.exit(2, f"dqn-btom-reproduce: error: grid file {args.grid}, {error}\n")
     try:
-        published = Path(args.published)
         if args.report_only:
             _report_only(grid, root, Path(args.results), published)
             return

@@ -85,13 +85,27 @@ def _grid(summary: dict[str, Any]) -> Any:
     return grid.get("name") if isinstance(grid, dict) else grid
 
 
+def load_published(folder: Path | None) -> list[dict[str, Any]]:
+    """Every published file in ``folder`` (none: no folder); ValueError in one line naming a file that
+    is not a published record. A reproduction reads them before any work, not after an hour of it."""
+    if folder is None or not folder.is_dir():
+        return []
+    out = []
+    for path in sorted(folder.glob("*.json")):
+        try:
+            record = json.loads(path.read_text())
+        except ValueError as error:
+            raise ValueError(f"published results {path} are not JSON: {error}") from None
+        if not isinstance(record, dict) or not isinstance(record.get("claims"), list):
+            raise ValueError(f"published results {path} hold no list of claims (write them with --publish)")
+        out.append(record)
+    return out
+
+
 def verdicts(summary: dict[str, Any], folder: Path | None) -> list[dict[str, Any]]:
     """:func:`compare` against every file in ``folder`` published for the same grid (none: nothing to
     compare; the quick grid's numbers mean nothing against the paper grid's)."""
-    if folder is None or not folder.is_dir():
-        return []
-    published = [json.loads(path.read_text()) for path in sorted(folder.glob("*.json"))]
-    return [compare(summary, p) for p in published if p.get("grid") == _grid(summary)]
+    return [compare(summary, p) for p in load_published(folder) if p.get("grid") == _grid(summary)]
 
 
 def line(verdict: dict[str, Any], machine: str | None) -> str:

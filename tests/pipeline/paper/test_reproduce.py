@@ -69,6 +69,20 @@ def test_seeds_given_on_the_command_line_replace_the_grids_and_keep_its_run_fold
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.mark.parametrize(
+    ("content", "message"), [("{not json", "are not JSON"), ("[1]", "no list of claims")]
+)
+def test_a_published_file_that_is_not_one_is_refused_before_any_work(tmp_path, capsys, content, message):
+    (tmp_path / "published").mkdir()
+    (tmp_path / "published" / "x.json").write_text(content)
+    with pytest.raises(SystemExit) as exit_info:
+        args = ["--grid", str(GRIDS / "quick.yaml"), "--runs", str(tmp_path / "runs")]
+        main([*args, "--published", str(tmp_path / "published")])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and message in err and "x.json" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "runs").exists()
+
+
 def test_a_missing_grid_file_names_the_shipped_one(tmp_path):
     with pytest.raises(ValueError, match="grids/paper.yaml"):
         Grid.load(tmp_path / "nope.yaml")
