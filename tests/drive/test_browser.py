@@ -26,6 +26,10 @@ pytestmark = pytest.mark.skipif(BROWSER is None, reason="no Chromium on the PATH
 
 KEYS = {"accelerate": "ArrowUp", "brake": "ArrowDown"}
 ANSWERS = [1, 2, 5, 1, 2, 4, 1, 5, 3]  # mostly positive, item 9 neutral
+# At 8 world seconds a wall second, the default 3 m/s² brake stops the ego from 8 m/s in a third of a
+# wall second: on a loaded machine, a tenth of a second between the page's gap and the key let go
+# revealed gaps of 4-9 s (seen on CI). Gentle keys keep the person's timing a person's.
+GENTLE = ["drive.brake=-1.0", "drive.accelerate=0.5"]
 POPULATION_SETTLED_WITHIN = 5  # results/population: 90% of simulated drivers settled within 5 interventions
 
 
@@ -59,7 +63,7 @@ def test_a_person_in_the_browser_drives_the_assistant_learns_their_gap_and_they_
     from playwright.sync_api import sync_playwright
 
     server, url, folder = _serve(
-        tmp_path, ["drive.minutes=2.5", "drive.speed=8", "drive.linger=60", "seed=7"]
+        tmp_path, ["drive.minutes=2.5", "drive.speed=8", "drive.linger=60", "seed=7", *GENTLE]
     )
     person = ScriptedPerson(preferred=2.4, tolerance=0.5)
     try:
