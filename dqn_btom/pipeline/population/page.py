@@ -45,6 +45,11 @@ interventions until the belief flags a change (the plain filter and forgetting f
 oracle, told at once, is the ceiling for settling again. False alarms: over the steady drives above."""
 
 
+BARS_RULE = """Each bar is measured on every seed's cell on its own; the claim is their mean with the
+95% percentile-bootstrap interval over seeds, and a bar is met only where the whole interval lies on
+its side (with three seeds: every seed). `dqn_btom/pipeline/population/bars.py`."""
+
+
 def _assistant_rows(summary: dict[str, Any]) -> list[str]:
     best = summary["best_fixed"]
     lines = []
@@ -132,12 +137,18 @@ def page(summary: dict[str, Any]) -> str:
         "",
         "## The issue's bars",
         "",
-        "| weather | target | measured | met |",
-        "|---|---|---|---|",
+        BARS_RULE,
+        "",
+        "| weather | target | measured, 95% interval over seeds | each seed | met |",
+        "|---|---|---|---|---|",
     ]
     for row in summary["targets"]:
         met = "yes" if row["met"] else "**no**"
-        lines.append(f"| {row['weather']} | {row['target']} | {_num(row['value'])} | {met} |")
+        measured = _num(row["value"])
+        if row.get("low") is not None:  # none: one seed, or a summary from before the intervals
+            measured += f" [{_num(row['low'])}, {_num(row['high'])}]"
+        seeds = ", ".join(_num(v) for v in row.get("per_seed", []))
+        lines.append(f"| {row['weather']} | {row['target']} | {measured} | {seeds} | {met} |")
     lines += [
         "",
         "![success against the preferred gap](success_vs_gap.png)",

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from dqn_btom.pipeline import runs
+from dqn_btom.pipeline.population import bars
 
 PAPER_RESULTS = Path("results/summary.json")  # the paper grid's per-driver assistants, where it exists
 
@@ -86,9 +87,10 @@ def acc_of(meta: dict[str, Any]) -> str:
 
 
 def summarise(cells: Sequence[dict[str, Any]], acc: str = "classical") -> dict[str, Any]:
-    """Per weather and assistant: the held-out drivers' mean (over seeds: mean ± std), and the rest."""
+    """Per weather and assistant: the held-out drivers' mean (over seeds: mean ± std), and the rest; and
+    each seed's own rows, that the bars are judged on (``bars.targets``)."""
     weathers = sorted({c["weather"] for c in cells}, key=[c["weather"] for c in cells].index)
-    assistants, changes, per_driver, best_fixed = [], [], {}, {}
+    assistants, changes, per_driver, best_fixed, per_seed = [], [], {}, {}, {}
     for weather in weathers:
         mine = [c for c in cells if c["weather"] == weather]
         names = list(mine[0]["steady"])
@@ -105,6 +107,7 @@ def summarise(cells: Sequence[dict[str, Any]], acc: str = "classical") -> dict[s
         )
         best_fixed[weather] = {k: best[k] for k in ("assistant", "interventions_per_hour")}
         changes += [_change(variant, mine, here[variant]) for variant in mine[0]["changes"]]
+        per_seed[weather] = _per_seed(mine, success, (*bars.NEEDED, best["assistant"]))
     return {
         "assistants": assistants,
         "best_fixed": best_fixed,
@@ -113,7 +116,19 @@ def summarise(cells: Sequence[dict[str, Any]], acc: str = "classical") -> dict[s
         "acc": acc,
         "set_to": cells[0].get("set_to", "none"),  # the assistants' set action (none: the paper's three)
         "paper_grid": _paper_grid(per_driver, acc),
+        "per_seed": per_seed,
     }
+
+
+def _per_seed(cells: Sequence[dict[str, Any]], success: dict[str, np.ndarray], names: Sequence[str]) -> dict:
+    """Each seed's cell summarised on its own as the seeds together are (the rows ``bars`` reads): its
+    assistants ``names`` and the DQN's changes of driver."""
+    out: dict[str, Any] = {"seeds": [c["seed"] for c in cells], "assistants": [], "changes": []}
+    for i, cell in enumerate(cells):
+        mine = {n: _assistant(n, [cell], {k: v[i : i + 1] for k, v in success.items()}) for n in names}
+        out["assistants"].append(mine)
+        out["changes"].append(_change("dqn_belief", [cell], mine["dqn_belief"]))
+    return out
 
 
 def _paper_grid(per_driver: dict[str, Any], acc: str) -> list[dict[str, Any]]:
@@ -142,60 +157,11 @@ def _paper_grid(per_driver: dict[str, Any], acc: str) -> list[dict[str, Any]]:
     return out
 
 
-def targets(summary: dict[str, Any]) -> list[dict[str, Any]]:
-    """The issue's bars, each measured per weather."""
-    out = []
-    for weather, best in summary["best_fixed"].items():
-        a = {r["assistant"]: r for r in summary["assistants"] if r["weather"] == weather}
-        dqn = a["dqn_belief"]
-        change = next(
-            c for c in summary["changes"] if c["weather"] == weather and c["variant"] == "dqn_belief"
-        )
-        checks = [
-            ("success >= 95% of the oracle's (held-out mean)", dqn["of_oracle"], dqn["of_oracle"] >= 0.95),
-            ("worst driver >= 85% of the oracle's", dqn["worst_of_oracle"], dqn["worst_of_oracle"] >= 0.85),
-            (
-                "no worse than belief-greedy",
-                dqn["success_rate"] - a["belief_greedy"]["success_rate"],
-                dqn["success_rate"] >= a["belief_greedy"]["success_rate"],
-            ),
-            ("settled within 5 interventions for 90%", dqn["settle_within_5"], dqn["settle_within_5"] >= 0.9),
-            ("median interventions to settle <= 3", dqn["settle_median"], dqn["settle_median"] <= 3),
-            (
-                "change flagged within 2 interventions for 90%",
-                change["flag_within_2"],
-                change["flag_within_2"] >= 0.9,
-            ),
-            (
-                "<= 1 false alarm per 10 h (steady drivers)",
-                change["false_alarms_per_10h"],
-                change["false_alarms_per_10h"] <= 1,
-            ),
-            (
-                "settled after a change within 5 interventions for 90%",
-                change["settle_within_5"],
-                change["settle_within_5"] >= 0.9,
-            ),
-            (
-                "interventions per hour <= half the best fixed step's",
-                dqn["interventions_per_hour"] / max(best["interventions_per_hour"], 1e-9),
-                dqn["interventions_per_hour"] <= 0.5 * best["interventions_per_hour"],
-            ),
-            (
-                "90% credible interval covers the preferred gap 85-95%",
-                dqn["credible_coverage"],
-                0.85 <= dqn["credible_coverage"] <= 0.95,
-            ),
-        ]
-        out += [{"weather": weather, "target": t, "value": v, "met": bool(m)} for t, v, m in checks]
-    return out
-
-
 def write(meta: dict[str, Any], cells: Sequence[dict[str, Any]], results: Path) -> dict[str, Any]:
     results.mkdir(parents=True, exist_ok=True)
     meta = runs.portable(meta)  # paths relative to the working directory: the commands rerun from a clone
     summary = {**meta, **summarise(cells, acc_of(meta))}
-    summary["targets"] = targets(summary)
+    summary["targets"] = bars.targets(summary)
     summary["held_out"] = {c["weather"]: c["drivers"] for c in cells if c["seed"] == cells[0]["seed"]}
     runs.write_atomic(results / "summary.json", json.dumps(runs.finite(summary), indent=2))
     from dqn_btom.pipeline.population import figures, page

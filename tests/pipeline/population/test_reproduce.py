@@ -8,9 +8,11 @@ from pathlib import Path
 import pytest
 
 from dqn_btom.pipeline import config as builder
-from dqn_btom.pipeline.population import page, report, reproduce
+from dqn_btom.pipeline.population import bars, page, report, reproduce
 from dqn_btom.pipeline.population.evaluate import change_metrics, drive_metrics, settled_at
 from dqn_btom.pipeline.population.grid import GRID_SET, PopulationGrid
+
+from .cells import cell
 
 
 def test_the_shipped_grid_loads_and_every_run_composes():
@@ -136,49 +138,8 @@ def test_a_change_counts_the_new_drivers_interventions_until_it_is_flagged():
     assert never["flag_interventions"] == math.inf and never["settle_interventions"] == math.inf
 
 
-def _cell(seed, dqn_success):
-    drivers = [{"name": n, "preferred_here": g} for n, g in (("a", 1.0), ("b", 4.0))]
-    steady = lambda rate, ivh: [  # noqa: E731
-        {
-            "success_rate": rate,
-            "interventions_per_hour": ivh,
-            "collision_rate": 0.0,
-            "mean_set_gap": 3.0,
-            "settle_interventions": 2.0,
-            "settle_minutes": 1.0,
-            "belief_settle_interventions": 1.0,
-            "credible_coverage": 0.9,
-            "false_alarms": 0,
-            "hours": 0.5,
-        }
-        for _ in drivers
-    ]
-    change = [
-        {
-            "driver": "a",
-            "then": "b",
-            "flag_interventions": 1.0,
-            "settle_interventions": None,
-            "false_alarms_before": 0,
-        }
-    ]
-    return {
-        "weather": "clear_noon",
-        "seed": seed,
-        "drivers": drivers,
-        "steady": {
-            "oracle": steady(0.8, 10.0),
-            "belief_greedy": steady(0.7, 20.0),
-            "dqn_belief": steady(dqn_success, 15.0),
-            "fixed_1.5": steady(0.2, 60.0),
-            "fixed_2.8": steady(0.3, 40.0),
-        },
-        "changes": {"dqn_belief": change},
-    }
-
-
 def test_the_summary_compares_with_the_oracle_and_the_best_fixed_step():
-    summary = report.summarise([_cell(0, 0.6), _cell(1, 0.8)])
+    summary = report.summarise([cell(0, 0.6), cell(1, 0.8)])
     rows = {r["assistant"]: r for r in summary["assistants"]}
     assert rows["dqn_belief"]["success_rate"] == pytest.approx(0.7)
     assert rows["dqn_belief"]["success_rate_std"] == pytest.approx(0.1)
@@ -186,7 +147,7 @@ def test_the_summary_compares_with_the_oracle_and_the_best_fixed_step():
     assert summary["best_fixed"]["clear_noon"]["assistant"] == "fixed_2.8"  # fewest interventions
     change = summary["changes"][0]
     assert change["flag_within_2"] == 1.0 and change["settle_within_5"] == 0.0  # null is never
-    summary["targets"] = report.targets(summary)
+    summary["targets"] = bars.targets(summary)
     met = {t["target"]: t["met"] for t in summary["targets"]}
     assert met["interventions per hour <= half the best fixed step's"]  # 15 against 40
     assert not met["success >= 95% of the oracle's (held-out mean)"]
@@ -196,7 +157,7 @@ def test_the_summary_compares_with_the_oracle_and_the_best_fixed_step():
 
 
 def test_the_page_says_when_the_assistants_had_the_set_action():
-    summary = report.summarise([{**_cell(0, 0.6), "set_to": "belief"}])
+    summary = report.summarise([{**cell(0, 0.6), "set_to": "belief"}])
     text = page.page({**summary, "targets": [], "machine": "m", "wall_time_s": 60.0})
     assert summary["set_to"] == "belief"
     assert "fourth action" in text and "moves 0.2 s per 10 s" not in text
@@ -285,7 +246,7 @@ def test_the_per_driver_assistants_compared_are_the_paper_grids_on_the_same_acc(
     paper.write_text(json.dumps({"ablations": rows}))
     monkeypatch.setattr(report, "PAPER_RESULTS", paper)
     meta = {"grid": {"acc": "grids/paper.yaml" if acc == "learned" else "classical"}}
-    summary = report.summarise([_cell(0, 0.6)], report.acc_of(meta))
+    summary = report.summarise([cell(0, 0.6)], report.acc_of(meta))
     (row,) = summary["paper_grid"]
     assert row["per_driver_dqn"] == (0.61 if acc == "learned" else 0.73)
     text = page.page({**summary, "targets": [], "machine": "m", "wall_time_s": 60.0})
