@@ -85,6 +85,14 @@ def over_seeds(values: Sequence[float | None]) -> Interval:
     return stratified([values])
 
 
+def keeps(interval: Interval, at_least: float | None, at_most: float | None) -> bool:
+    """The rule: the whole interval at or above ``at_least`` and at or below ``at_most`` (None: no such
+    side). An interval with NaN bounds, fewer than two seeds, keeps no bound."""
+    return bool(
+        (at_least is None or interval.low >= at_least) and (at_most is None or interval.high <= at_most)
+    )
+
+
 @dataclass(frozen=True)
 class Claim:
     """One cell of a target: each seed's value, the bar and which side of it the interval must lie."""
@@ -101,8 +109,7 @@ class Claim:
 
     @property
     def met(self) -> bool:
-        interval = self.interval
-        return interval.low >= self.bar if self.at_least else interval.high <= self.bar  # NaN: False
+        return keeps(self.interval, self.bar, None) if self.at_least else keeps(self.interval, None, self.bar)
 
     def as_dict(self) -> dict[str, Any]:
         return {

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from dqn_btom.pipeline.intervals import Interval, all_met, claim, over_seeds, stratified
+from dqn_btom.pipeline.intervals import Interval, all_met, claim, keeps, over_seeds, stratified
 
 
 def test_the_interval_of_three_seeds_is_their_range():
@@ -79,3 +79,10 @@ def test_the_text_of_an_interval_shows_what_there_is():
     assert str(Interval(0.5, 0.4, 0.6)) == "0.50 [0.40, 0.60]"
     assert str(Interval(0.5, math.nan, math.nan)) == "0.50"
     assert str(Interval(math.nan, math.nan, math.nan)) == "—"
+
+
+def test_a_range_is_kept_only_by_an_interval_inside_it_and_no_interval_keeps_any_bound():
+    inside, across = Interval(0.9, 0.86, 0.94), Interval(0.9, 0.86, 0.97)
+    assert keeps(inside, 0.85, 0.95) and not keeps(across, 0.85, 0.95)
+    assert keeps(across, 0.85, None) and not keeps(across, None, 0.95)
+    assert not keeps(Interval(0.9, math.nan, math.nan), 0.0, None)

@@ -26,12 +26,6 @@ class Bar:
     at_least: float | None = None
     at_most: float | None = None
 
-    def judge(self, interval: intervals.Interval) -> bool:
-        """Whether the interval keeps the bounds (a NaN bound, fewer than two seeds: not met)."""
-        low_ok = self.at_least is None or interval.low >= self.at_least
-        high_ok = self.at_most is None or interval.high <= self.at_most
-        return bool(low_ok and high_ok)
-
 
 def _per_hour_ratio(a: Rows, _: dict[str, Any]) -> float:
     return a["dqn_belief"]["interventions_per_hour"] / max(a["best_fixed"]["interventions_per_hour"], 1e-9)
@@ -78,7 +72,7 @@ def targets(summary: dict[str, Any]) -> list[dict[str, Any]]:
                     "value": interval.point,
                     "low": interval.low,
                     "high": interval.high,
-                    "met": bar.judge(interval),
+                    "met": intervals.keeps(interval, bar.at_least, bar.at_most),
                 }
             )
     return out
