@@ -21,6 +21,7 @@ beliefs:
   change_detector: {change_threshold: 11.0, change_allowance: 0.05}
 # Why each setting (every one measured in docs/notebook/population.md):
 # - the assistant acts with the moving average of its weights (agent.dqn.policy_ema);
+# - the ACC's two frames and camera: the learned ACC's, as grids/paper.yaml's `acca` stage sees it;
 # - beyond the paper, a fourth action sets the gap the belief suggests at once (agent.env.set_to=belief;
 #   the baselines use it too), so the set gap settles within a few interventions;
 # - the belief's drift 0.0175 s per interval, not the paper grid's 0.02: with the set action drivers
@@ -36,7 +37,7 @@ overrides: [agent.env.belief.change_threshold=11.0, agent.env.belief.change_allo
             agent.dqn.gamma=0.5,
             agent.env.set_to=belief,
             agent.env.acc.world.camera.height=36, agent.env.acc.world.camera.width=64,
-            agent.env.acc.world.camera.fov_deg=40]
+            agent.env.acc.world.camera.fov_deg=40, agent.env.acc.frame_stack=2]
 # the wet's own belief drift (after the shared one above, so it wins): per weather, the drift whose 90%
 # interval covers training drivers nearest 90% of the time (python -m
 # dqn_btom.pipeline.population.drift_calibration; docs/notebook/population.md, "A drift per weather")

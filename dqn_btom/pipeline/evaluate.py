@@ -208,7 +208,9 @@ def _hold(
     return float(held.mean()), float(np.abs(held - goal).mean()), collided
 
 
-VALIDATION_SET_GAPS = (1.4, 2.5, 3.7, 4.8, 5.6)  # picks best.pt; none of the reported set gaps
+# pick best.pt; none of the reported set gaps. 1.3 s sits beside the floor, where the assistant holds
+# the aggressive driver (docs/notebook/learned_acc.md, "Choosing best.pt beside the floor")
+VALIDATION_SET_GAPS = (1.3, 1.4, 2.5, 3.7, 4.8, 5.6)
 # best.pt must also close in from below the floor: the ACCA's aggressive driver hands back at about
 # 0.9 s, inside the red zone, with the set gap at the 1.2 s floor (docs/notebook/learned_acc.md, "Hand-backs")
 VALIDATION_HANDBACK = (0.8, 0.0)

@@ -13,10 +13,10 @@ def test_each_sweep_of_the_paper_grid_counts_its_runs_and_their_updates():
     grid = Grid.load(GRIDS / "paper.yaml")
     stages = [stage_of(args) for args in train_commands(grid, Path("/tmp/runs"), force=False)]
     assert [s.runs for s in stages] == [6, 12, 12, 12]  # ACCs; ACCAs per weather; on the classical ACC
-    # the ACC: 9,000 env steps, learning from step 400, an update every second step
-    assert (stages[0].updates, stages[0].env_steps) == ((9000 - 400) // 2, 9000)
+    # the ACC: 13,500 env steps, learning from step 400, an update every second step
+    assert (stages[0].updates, stages[0].env_steps) == ((13500 - 400) // 2, 13500)
     assert (stages[1].updates, stages[1].env_steps) == (1500 - 200, 1500)  # the ACCA: every step
-    assert stages[0].weight == pytest.approx(4300 + ENV_STEP_COST["acc", False] * 9000)
+    assert stages[0].weight == pytest.approx(6550 + ENV_STEP_COST["acc", False] * 13500)
     # the assistants on the classical ACC skip the learned ACC's decisions: another plan, and cheaper
     assert [(s.agent, s.learned_acc) for s in stages] == [
         ("acc", False),
