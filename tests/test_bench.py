@@ -44,9 +44,9 @@ def test_the_grid_cost_model_adds_up_the_grids_updates_at_the_measured_rates(cap
     acca = float32["grid_updates_per_sagent=acca, experiment=paper"]
     total = float32["grid_update_time"]
     assert acc["config"]["jobs"] == 2 and acc["config"]["threads"] == 1 and acc["value"] > 0
-    # the paper grid: 6 ACCs of 4,300 updates, 36 ACCAs of 1,300
-    assert (total["config"]["acc_updates"], total["config"]["acca_updates"]) == (6 * 4300, 36 * 1300)
-    expected = (6 * 4300 / acc["value"] + 36 * 1300 / acca["value"]) / 60
+    # the paper grid: 6 ACCs of 6,550 updates, 36 ACCAs of 1,300
+    assert (total["config"]["acc_updates"], total["config"]["acca_updates"]) == (6 * 6550, 36 * 1300)
+    expected = (6 * 6550 / acc["value"] + 36 * 1300 / acca["value"]) / 60
     assert abs(total["value"] - expected) < 1e-9 and total["unit"] == "min"
     # the learned ACC inside the 24 ACCA runs on it: 1,500 env steps of 10 decisions each, while training
     rate = float32["grid_learned_acc_decisions_per_sagent=acc, experiment=paper"]
