@@ -48,14 +48,25 @@ class DQNAgent:
         self.target = copy.deepcopy(self.online).requires_grad_(False)
         # the greedy policy's weights: the online net's, or their moving average (policy_ema)
         self.average = copy.deepcopy(self.online).requires_grad_(False) if config.policy_ema > 0 else None
-        # fused: one kernel for the whole update on CPU, measurably faster than the per-tensor loop
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.learning_rate, fused=True)
+        self._optimizer: torch.optim.Adam | None = None  # built when first asked for (``optimizer``)
         self.rng = np.random.default_rng(seed)
         self.augment_generator = torch.Generator().manual_seed(seed)
         self.steps = 0  # exploratory act() calls, i.e. env steps taken while learning
         self.updates = 0
         self._bfloat16 = resolve(config.precision) == "bfloat16"  # auto: what this CPU runs natively
         self._acting: dict[int, ActingCopy | None] = {}  # per network: its copy for one observation
+
+    @property
+    def optimizer(self) -> torch.optim.Adam:
+        """The online network's optimizer, built at its first use: an agent that only acts (an evaluation,
+        a safety campaign's worker) never builds one, and never imports what it pulls in (torch._dynamo:
+        seconds a process). Adam draws no random numbers, so when it is built changes nothing."""
+        if self._optimizer is None:
+            # fused: one kernel for the whole update on CPU, measurably faster than the per-tensor loop
+            self._optimizer = torch.optim.Adam(
+                self.online.parameters(), lr=self.config.learning_rate, fused=True
+            )
+        return self._optimizer
 
     @property
     def greedy(self) -> QNetwork:

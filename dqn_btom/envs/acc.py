@@ -286,11 +286,8 @@ class ACCEnv(gym.Env):
         return np.asarray(achieved)[..., :1]
 
     def capture_frame(self) -> None:
-        """Render the newest frame into the stack (in place when there is no stack to shift)."""
-        if self._stack.history.shape[-1] == 3:
-            self._render(self._stack.history)
-            return
-        self._stack.shift()[...] = self._render(self._scratch)
+        """Render the newest frame into the stack, in place."""
+        self._render(self._stack.shift())
 
     def restart_stack(self) -> None:
         """Fill the stack with its newest frame, as :meth:`reset` does: the frames before a gap in the

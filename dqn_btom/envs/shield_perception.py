@@ -12,6 +12,7 @@ and the probability below which no lit frame read (``dark_below``). It lies besi
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -43,8 +44,17 @@ class ErrorBound:
     growth: float
 
     def __call__(self, distance: float) -> float:
-        beyond = max(distance - self.knots[-1], 0.0) * self.growth
-        return float(np.interp(distance, self.knots, self.bounds)) + beyond
+        # np.interp's arithmetic in plain Python (the same bits, a tenth of the time: a campaign asks
+        # this a few times a check for every drive)
+        x, b = self.knots, self.bounds
+        if not distance < x[-1]:  # beyond the last knot (or NaN, which stays NaN)
+            return b[-1] + max(distance - x[-1], 0.0) * self.growth
+        if distance <= x[0]:
+            return b[0]
+        j = bisect.bisect_right(x, distance) - 1
+        if x[j] == distance:
+            return b[j]
+        return (b[j + 1] - b[j]) / (x[j + 1] - x[j]) * (distance - x[j]) + b[j]
 
 
 class ShieldPerception:
@@ -128,7 +138,8 @@ class ShieldPerception:
         readings, out, start = np.exp(values[:, 0]), [], 0
         for view_frames, travel in views:
             end = start + len(view_frames)
-            d = float(np.mean(readings[start:end] - np.asarray(travel)))
+            ahead = readings[start:end] - np.asarray(travel)
+            d = float(ahead[0]) if end - start == 1 else float(np.mean(ahead))  # a mean of one: itself
             p = float(lights[end - 1, 0])
             out.append((d, _lights(p, self.dark_below) if d + self.error(d) <= self.lights_within else None))
             start = end

@@ -32,6 +32,9 @@ FLOOR_SHARE = 0.5  # drives at the set gap's floor
 SPEED_SPREAD = (0.9, 1.1)  # the ego starts at this times the lead's speed: closing in or falling back
 START_MARGIN = 2.0  # m: an admissible start leaves this much room in the worst case (``admissible``)
 CLOSING = 0.05  # m/s: slower than this the ego is not closing in (no time to collision)
+# drives side by side: a campaign cell's share of a lead (333 of 1,000 over three seeds) in one batch, so
+# the networks' forward passes and the renders' per-call costs are paid once a check for all of them
+BATCH = 512
 
 
 @dataclass(frozen=True)
@@ -192,6 +195,8 @@ class ShieldedLearnedACC:
 
 def _read_truth(world: World, frames: int) -> float:
     """What a reading of the last ``frames`` frames estimates: where the lead was over them, from now."""
+    if frames == 1:
+        return world.distance
     ahead = [d - (world.ego_position - ego) for d, ego, _ in map(world.recent, range(1, frames))]
     return float(np.mean([*ahead, world.distance]))
 
@@ -265,7 +270,7 @@ def _row(env: ACCEnv, record: DriveRecord) -> dict[str, float]:
 
 
 def run_drives(
-    config: ACCConfig, driver: Driver, starts: Sequence[DriveStart], batch: int = 64, trace: bool = False
+    config: ACCConfig, driver: Driver, starts: Sequence[DriveStart], batch: int = BATCH, trace: bool = False
 ) -> list[DriveRecord]:
     """Every start driven for ``config.time_limit`` seconds (or to a collision), ``batch`` at a time, the
     driver asked every ``driver.period`` seconds."""

@@ -5,6 +5,7 @@ The ACC and the ACCA environments both drive this class; it holds no reward and 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from collections.abc import Mapping
@@ -48,6 +49,14 @@ class WorldConfig:
         return presets.build(cls, data, "world")
 
 
+@functools.lru_cache(maxsize=16)
+def shared_camera(config: CameraConfig, weather: Weather) -> Camera:
+    """The one camera of this geometry and weather every world shares: a camera keeps nothing from one
+    frame to the next, and building one (its background, lane marks and glare) is most of a world's
+    construction, which a safety campaign does for hundreds of drives at a time."""
+    return Camera(config, weather)
+
+
 class World:
     """Longitudinal ego and lead vehicles, advanced in physics steps of ``dynamics.dt`` seconds.
 
@@ -67,7 +76,7 @@ class World:
         self.weather: Weather = load_weather(weather if weather is not None else self.config.weather)
         self.dynamics = self.config.dynamics
         self.zones = self.config.zones
-        self.camera = Camera(self.config.camera, self.weather)
+        self.camera = shared_camera(self.config.camera, self.weather)
         self._recent: deque[tuple[float, float, bool]] | None = None
         self.reset()
 

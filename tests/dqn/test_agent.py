@@ -337,3 +337,17 @@ def test_the_agent_refuses_a_bad_budget_or_head_size_in_one_line(keys, message):
     env = gym.make("CartPole-v1")
     with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         DQNAgent(env.observation_space, env.action_space, DQNConfig(network=NetworkConfig(width=8)), **keys)
+
+
+def test_an_agent_that_only_acts_builds_no_optimizer_and_one_that_learns_gets_it_at_its_first_update():
+    acting = agent()
+    acting.act(np.zeros(2, np.float32), eval_mode=True)
+    assert acting._optimizer is None
+    learner = agent(learning_rate=0.01)
+    before = [p.detach().clone() for p in learner.online.parameters()]
+    learner.update(constant_batch(1.0, True))
+    assert learner._optimizer is not None and learner.optimizer.param_groups[0]["lr"] == 0.01
+    assert any(not torch.equal(a, b) for a, b in zip(before, learner.online.parameters(), strict=True))
+    again = agent(learning_rate=0.01)
+    again.load_state_dict(learner.state_dict())
+    assert again.optimizer.state_dict()["state"].keys() == learner.optimizer.state_dict()["state"].keys()

@@ -37,7 +37,7 @@ def test_restriding_restarts_the_history_from_the_newest_frame():
     stack.fill(frame(0))
     captured(stack, [5])
     wider = stack.restrided(3)
-    assert wider.stride == 3 and wider.history.shape == (2, 3, 12) and np.all(wider.history == 5)
+    assert wider.stride == 3 and wider.history.shape == (4, 2, 3, 3) and np.all(wider.history == 5)
     assert [(int(i[0, 0, 0]), int(i[0, 0, 3])) for i in captured(wider, [6, 7, 8])] == [
         (5, 6),
         (5, 7),

@@ -31,6 +31,16 @@ def test_the_error_bound_is_linear_between_its_knots_and_grows_beyond_the_last()
     assert bound(40.0) == pytest.approx(3.0 + 0.5 * 10)
 
 
+def test_the_error_bound_gives_np_interps_own_bits_at_knots_between_and_beyond_them():
+    bound = ErrorBound((0.0, 3.0, 6.5, 10.0, 15.0, 22.0), (0.25, 0.42, 0.95, 1.47, 1.54, 3.38), 0.34)
+    rng = np.random.default_rng(0)
+    points = [*bound.knots, *rng.uniform(-5.0, 60.0, 5000), *rng.uniform(6.0, 16.0, 5000)]
+    for d in points:
+        beyond = max(d - bound.knots[-1], 0.0) * bound.growth
+        assert bound(d) == float(np.interp(d, bound.knots, bound.bounds)) + beyond
+    assert np.isnan(bound(float("nan")))
+
+
 def test_the_lights_read_lit_above_the_threshold_dark_below_the_measured_one_and_unsure_between(monkeypatch):
     perception = _perception()
     readings = np.array([[np.log(8.0)], [np.log(20.0)], [np.log(40.0)]])

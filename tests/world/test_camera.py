@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from dqn_btom import presets
-from dqn_btom.world import Camera, CameraConfig, load_weather
+from dqn_btom.world import Camera, CameraConfig, World, WorldConfig, load_weather
 
 DISTANCES = [5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 40.0, 50.0, 60.0]
 BODY_HEIGHT = 0.61  # m: a band of the lead's rear that is body colour across its full width
@@ -117,6 +117,17 @@ def test_same_generator_seed_gives_the_same_noisy_frame():
     np.testing.assert_array_equal(first, again)
     frames = {camera.render(12.0, rng=np.random.default_rng(s)).tobytes() for s in range(8)}
     assert len(frames) > 1  # the sensor noise really varies
+
+
+def test_worlds_of_one_camera_and_weather_share_one_camera_that_renders_as_a_camera_of_its_own():
+    config = WorldConfig(weather="wet_sunset")
+    first, second = World(config), World(config)
+    assert first.camera is second.camera
+    assert World(WorldConfig(weather="clear_noon")).camera is not first.camera
+    own = Camera(config.camera, load_weather("wet_sunset"))
+    for distance, braking in ((6.0, True), (14.0, False), (40.0, True)):
+        seen = [c.render(distance, 3.0, braking, np.random.default_rng(5)) for c in (first.camera, own)]
+        np.testing.assert_array_equal(*seen)
 
 
 @pytest.mark.parametrize("name", presets.available("weather"))

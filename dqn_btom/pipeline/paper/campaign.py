@@ -80,9 +80,10 @@ class Campaign:
 
 def campaign_cell(
     best: Path, plan: Campaign, drives: int, seed: int, threads: int, classical: bool
-) -> dict[str, dict[str, list[DriveRecord]]]:
-    """One weather and seed's ACC behind every lead, and (``classical``) the classical controller from
-    the same starts: it reads the true state, so one weather's drives stand for every weather's."""
+) -> dict[str, Any]:
+    """One weather and seed's ACC behind every lead (``drives``: lead -> who -> records), and
+    (``classical``) the classical controller from the same starts: it reads the true state, so one
+    weather's drives stand for every weather's; and its closest drive's trace (``closest``)."""
     use_threads(threads)
     out: dict[str, Any] = {}
     acc = None
@@ -96,7 +97,19 @@ def campaign_cell(
         out[name] = {"learned": run_drives(config, ShieldedLearnedACC.of(acc, config, plan.shield), starts)}
         if classical:
             out[name]["classical"] = run_drives(config, ClassicalOnActions(config, plan.shield), starts)
-    return out
+    # the cell's closest drive, driven again alone with its trace (a batch of one may round the Q-values
+    # otherwise in the last bits), here where the ACC is loaded already
+    lead, worst = min(((lead, r) for lead in plan.leads for r in out[lead]["learned"]), key=_closeness)
+    config = drive_config(best, plan.leads[lead])
+    (again,) = run_drives(config, ShieldedLearnedACC.of(acc, config, plan.shield), [worst.start], trace=True)
+    closest = {"lead": lead, "seed": seed, "trace": again.trace or []}
+    return {"drives": out, "closest": closest, "closeness": _closeness((lead, worst))}
+
+
+def _closeness(found: tuple[str, DriveRecord]) -> tuple[bool, float, float]:
+    """A drive's rank by how close it came: a collision first, then by time to collision and distance."""
+    record = found[1]
+    return not record.collided, record.min_ttc, record.min_distance
 
 
 def learned_accs(grid: Grid, root: Path) -> dict[tuple[str, int], Path]:
@@ -110,22 +123,6 @@ def learned_accs(grid: Grid, root: Path) -> dict[tuple[str, int], Path]:
     return bests
 
 
-def _closest(grid: Grid, plan: Campaign, bests: dict, by_cell: dict, weather: str) -> dict[str, Any]:
-    """The learned ACC's drive with the smallest time to collision in ``weather``, driven again alone
-    with its trace (a batch of one may round the Q-values otherwise in the last bits)."""
-    found = [
-        (s, lead, r)
-        for s in grid.seeds
-        for lead in plan.leads
-        for r in by_cell[(weather, s)][lead]["learned"]
-    ]
-    seed, lead, worst = min(found, key=lambda f: (not f[2].collided, f[2].min_ttc, f[2].min_distance))
-    config = drive_config(bests[(weather, seed)], plan.leads[lead])
-    acc = LearnedACC(str(bests[(weather, seed)]), ACCEnv(config), shield=plan.shield)
-    (again,) = run_drives(config, ShieldedLearnedACC.of(acc, config, plan.shield), [worst.start], trace=True)
-    return {"lead": lead, "seed": seed, "trace": again.trace or []}
-
-
 def campaign(grid: Grid, root: Path, plan: Campaign) -> dict[str, Any]:
     """Every lead × weather: the drives of all seeds pooled, summarised; the collisions per seed."""
     cells = [(w, s) for w in grid.weathers for s in grid.seeds]
@@ -136,7 +133,13 @@ def campaign(grid: Grid, root: Path, plan: Campaign) -> dict[str, Any]:
     results = Parallel(n_jobs=launch.local_jobs(grid.jobs, grid.threads))(
         delayed(campaign_cell)(bests[c], plan, share[c[1]], c[1], grid.threads, c[0] == first) for c in cells
     )
-    by_cell = dict(zip(cells, results, strict=True))
+    by_cell = {cell: found["drives"] for cell, found in zip(cells, results, strict=True)}
+    closest = {  # per weather the closest of its cells' closest drives (the first seed's on a tie)
+        w: min((f for c, f in zip(cells, results, strict=True) if c[0] == w), key=lambda f: f["closeness"])[
+            "closest"
+        ]
+        for w in grid.weathers
+    }
     for (_, s), found in by_cell.items():  # the classical drives of the first weather stand for all
         for lead in plan.leads:
             found[lead]["classical"] = by_cell[(first, s)][lead]["classical"]
@@ -149,7 +152,6 @@ def campaign(grid: Grid, root: Path, plan: Campaign) -> dict[str, Any]:
                 row[who] = summarise([r for s in grid.seeds for r in drives[s]], plan.shield)
                 row[who]["per_seed_collisions"] = {str(s): sum(r.collided for r in drives[s]) for s in drives}
             table[f"{lead}/{weather}"] = row
-    closest = {w: _closest(grid, plan, bests, by_cell, w) for w in grid.weathers}
     perception = {}  # every decision of every lead and seed: the error's tails by true distance
     for w in grid.weathers:
         learned = [r for s in grid.seeds for lead in plan.leads for r in by_cell[(w, s)][lead]["learned"]]
