@@ -102,8 +102,9 @@ def _in_parallel(target: Any, args: tuple[Any, ...]) -> float:
 
 
 def _learned_acc_decisions(grid: Any, commands: list[list[str]]) -> int:
-    """The learned ACC's decisions while the grid's ACCA sweeps on it train (evaluations not counted):
-    each env step is one interval of ``interval / decision_period`` decisions."""
+    """The learned ACC's decisions while the grid's ACCA sweeps on it train and evaluate (at most: every
+    evaluation episode run to its end): each env step is one interval of ``interval / decision_period``
+    decisions."""
     from dqn_btom.pipeline import config as builder
     from dqn_btom.pipeline.progress import stage_of
 
@@ -112,7 +113,9 @@ def _learned_acc_decisions(grid: Any, commands: list[list[str]]) -> int:
     )
     per_step = round(plan.env_config.interval / plan.env_config.acc.decision_period)
     learned = [args for args in commands[1:] if "agent.acc_checkpoint=null" not in args]
-    return sum(stage.runs * stage.env_steps * per_step for stage in map(stage_of, learned))
+    return sum(
+        stage.runs * (stage.env_steps + stage.eval_steps) * per_step for stage in map(stage_of, learned)
+    )
 
 
 def bench_grid(seconds: float) -> Iterator[dict[str, Any]]:

@@ -48,12 +48,13 @@ def test_the_grid_cost_model_adds_up_the_grids_updates_at_the_measured_rates(cap
     assert (total["config"]["acc_updates"], total["config"]["acca_updates"]) == (6 * 6550, 36 * 1300)
     expected = (6 * 6550 / acc["value"] + 36 * 1300 / acca["value"]) / 60
     assert abs(total["value"] - expected) < 1e-9 and total["unit"] == "min"
-    # the learned ACC inside the 24 ACCA runs on it: 1,500 env steps of 10 decisions each, while training
+    # the learned ACC inside the 24 ACCA runs on it: 1,500 env steps of 10 decisions each while training,
+    # and five evaluations of ten 15-step episodes
     rate = float32["grid_learned_acc_decisions_per_sagent=acc, experiment=paper"]
     spent = float32["grid_learned_acc_time"]
     assert rate["config"]["jobs"] == 2 and rate["unit"] == "decisions/s" and rate["value"] > 0
-    assert spent["config"]["decisions"] == 24 * 1500 * 10
-    assert abs(spent["value"] - 24 * 1500 * 10 / rate["value"] / 60) < 1e-9 and spent["unit"] == "min"
+    assert spent["config"]["decisions"] == 24 * (1500 + 5 * 10 * 15) * 10
+    assert abs(spent["value"] - 24 * 2250 * 10 / rate["value"] / 60) < 1e-9 and spent["unit"] == "min"
     # and 24 frames at once, as the population grid's held-out drives side by side take them
     batched = float32["grid_learned_acc_batched_decisions_per_sagent=acc, experiment=paper"]
     assert batched["config"]["batch"] == 24 and batched["unit"] == "decisions/s" and batched["value"] > 0

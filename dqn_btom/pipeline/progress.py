@@ -35,11 +35,12 @@ class Stage:
     env_steps: int
     agent: str = ""
     learned_acc: bool = False
+    eval_steps: int = 0  # at most, in its greedy evaluations (every eval_interval, and of the final weights)
 
     @property
-    def plan(self) -> tuple[int, int, str, bool]:
+    def plan(self) -> tuple[int, int, int, str, bool]:
         """What decides a run's cost: sweeps with the same plan take alike."""
-        return self.updates, self.env_steps, self.agent, self.learned_acc
+        return self.updates, self.env_steps, self.eval_steps, self.agent, self.learned_acc
 
     @property
     def weight(self) -> float:
@@ -56,7 +57,12 @@ def stage_of(args: Sequence[str]) -> Stage:
     steps = exp.total_timesteps or exp.episodes * exp.max_steps
     # the trainer updates at the steps past learning_starts that train_freq divides
     updates = max(0, steps // dqn.train_freq - exp.learning_starts // dqn.train_freq) * dqn.gradient_steps
-    return Stage(len(combos), updates, steps, cfg.agent.name, bool(cfg.agent.get("acc_checkpoint")))
+    # one evaluation per eval_interval, and one of the final weights unless the last fell on them
+    # (without an interval, train.py's of the final weights)
+    evaluations = steps // exp.eval_interval + bool(steps % exp.eval_interval) if exp.eval_interval else 1
+    learned = bool(cfg.agent.get("acc_checkpoint"))
+    eval_steps = evaluations * exp.eval_episodes * exp.max_steps
+    return Stage(len(combos), updates, steps, cfg.agent.name, learned, eval_steps)
 
 
 def is_run_end(line: str) -> bool:

@@ -16,6 +16,9 @@ def test_each_sweep_of_the_paper_grid_counts_its_runs_and_their_updates():
     # the ACC: 13,500 env steps, learning from step 400, an update every second step
     assert (stages[0].updates, stages[0].env_steps) == ((13500 - 400) // 2, 13500)
     assert (stages[1].updates, stages[1].env_steps) == (1500 - 200, 1500)  # the ACCA: every step
+    # evaluations: the ACC every 1,000 steps and its final weights (14 of ten 15-step episodes); the
+    # ACCA every 300 steps, the last on its final weights (5)
+    assert (stages[0].eval_steps, stages[1].eval_steps) == (14 * 10 * 15, 5 * 10 * 15)
     assert stages[0].weight == pytest.approx(6550 + ENV_STEP_COST["acc", False] * 13500)
     # the assistants on the classical ACC skip the learned ACC's decisions: another plan, and cheaper
     assert [(s.agent, s.learned_acc) for s in stages] == [

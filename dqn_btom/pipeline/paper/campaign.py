@@ -4,7 +4,7 @@
 Every lead preset in ``dqn_btom/conf/lead/`` (and a user's own ``DIR/lead/*.yaml``), every weather and seed
 of the grid: the learned ACC through its shield, as it drives inside the ACCA, and the true-state
 classical controller on the same actions, from the same starts (:mod:`dqn_btom.pipeline.safety`). The
-drives per lead and weather are shared among the seeds. Its record, ``safety/campaign.json`` under the
+drives per lead and weather are shared among the seeds. Its record, ``safety/campaign-seeds-*.json`` under the
 grid's runs, is keyed by the ACCs' checkpoints (and their shields' perceptions), the leads' contents,
 the drives and the shield."""
 
@@ -173,8 +173,10 @@ def stated(bests: dict[tuple[str, int], Path]) -> dict[str, Any]:
     return out
 
 
-def campaign_path(root: Path) -> Path:
-    return root / "safety" / "campaign.json"
+def campaign_path(root: Path, seeds: Sequence[int]) -> Path:
+    """The record of the campaign of these seeds' ACCs: a grid run with other seeds (``--seeds``) keeps
+    its own beside it, so neither is driven again, nor reported, for the other."""
+    return root / "safety" / f"campaign-seeds-{'-'.join(map(str, seeds))}.json"
 
 
 def campaign_key(grid: Grid, root: Path, plan: Campaign) -> str:
@@ -197,8 +199,9 @@ def campaign_key(grid: Grid, root: Path, plan: Campaign) -> str:
 
 
 def run_campaign(grid: Grid, root: Path, plan: Campaign, force: bool = False) -> dict[str, Any]:
-    """The campaign's record under the grid's runs (``safety/campaign.json``), reused while its key holds."""
-    path = campaign_path(root)
+    """The campaign's record under the grid's runs (``safety/campaign-seeds-0-1-2.json`` for seeds 0-2),
+    reused while its key holds."""
+    path = campaign_path(root, grid.seeds)
     key = campaign_key(grid, root, plan)
     if not force and path.is_file() and json.loads(path.read_text()).get("key") == key:
         return json.loads(path.read_text())

@@ -302,7 +302,7 @@ def write(
     held = tracking.tracking_rows(grid, data, ceilings)
     moving = tracking.moving_rows(grid, data, ceilings)
     lead_rows = tracking.safety_rows(grid, data, ceilings)
-    campaign_part = safety.report(root, results)
+    campaign_part = safety.report(root, results, grid.seeds)
     tracking.write_page(grid, root, results, held, moving, lead_rows)
     summary = {
         **meta,

@@ -156,10 +156,10 @@ def write(record: dict[str, Any], results: Path) -> dict[str, Any]:
     return {**kept, "met": {k: target_met(r) for k, r in record["cells"].items()}}
 
 
-def report(root: Path, results: Path) -> dict[str, Any] | None:
-    """The campaign's part of a grid's results, from its record under ``root``; without one (a grid
-    from before the campaign), none, and no page left over from another grid."""
-    path = campaign_path(root)
+def report(root: Path, results: Path, seeds: Sequence[int]) -> dict[str, Any] | None:
+    """The campaign's part of a grid's results, from the record of its ``seeds`` under ``root``; without
+    one (a grid from before the campaign), none, and no page left over from another grid."""
+    path = campaign_path(root, seeds)
     if path.is_file():
         return write(json.loads(path.read_text()), results)
     for name in ("safety.md", "safety_closest.png"):

@@ -213,7 +213,7 @@ def test_the_quick_reproduction_writes_every_output_and_a_rerun_reuses_its_runs(
     }
     assert all(row["learned"]["drives"] == row["classical"]["drives"] == 8 for row in cells.values())
     assert "safety_no_collision_behind_every_lead" in summary["targets"] and (results / "safety.md").is_file()
-    campaign = tmp_path / "runs" / "quick" / "safety" / "campaign.json"
+    (campaign,) = (tmp_path / "runs" / "quick" / "safety").glob("campaign-seeds-*.json")
     campaign_stamp = campaign.stat().st_mtime_ns
     assert set(summary["targets"]["dqn_belief_of_oracle"]) == {
         f"{d}/{w}" for d in ("aggressive", "conservative") for w in ("clear_noon", "wet_sunset")

@@ -70,3 +70,15 @@ def test_a_new_perception_beside_an_acc_makes_the_campaign_stale(tmp_path):
     first = campaign.campaign_key(grid, tmp_path, plan)
     beside.write_bytes(b"another")
     assert len({before, first, campaign.campaign_key(grid, tmp_path, plan)}) == 3
+
+
+def test_a_grid_run_with_other_seeds_keeps_its_own_campaign_record_and_reports_none_of_anothers(tmp_path):
+    three, ten = (campaign.campaign_path(tmp_path, seeds) for seeds in ((0, 1, 2), tuple(range(10))))
+    assert three != ten and three.parent == ten.parent
+    three.parent.mkdir(parents=True)
+    three.write_text("{}")  # another grid's record: reading it would fail
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "safety.md").write_text("left over")
+    assert safety.report(tmp_path, results, tuple(range(10))) is None
+    assert not (results / "safety.md").exists()
