@@ -47,6 +47,19 @@ def _tails(errors: np.ndarray, bounds: np.ndarray | None) -> dict[str, float | i
     }
 
 
+def percentile(values: Sequence[float], q: float) -> float:
+    """``np.percentile`` (linear), but a percentile between two infinite values (a time to collision of
+    a drive that never closed in) is infinite, not NaN."""
+    ordered = np.sort(np.asarray(values, float))
+    at = (len(ordered) - 1) * q / 100
+    low, high = ordered[math.floor(at)], ordered[math.ceil(at)]
+    if np.isinf(low):
+        return float(low)
+    if np.isinf(high):
+        return float(low) if at == math.floor(at) else math.inf
+    return float(np.percentile(np.minimum(ordered, high), q))  # what lies above ``high`` weighs nothing
+
+
 def summarise(records: Sequence[DriveRecord], shield: ShieldConfig | None = None) -> dict[str, Any]:
     """Per-drive records to the campaign's numbers: collisions with their bound, closest approach,
     braking, comfort, shield interventions, the perceived distance's error (tails included, and how often
@@ -63,7 +76,7 @@ def summarise(records: Sequence[DriveRecord], shield: ShieldConfig | None = None
         "min_distance": float(min(r.min_distance for r in records)),
         "min_distance_p1": float(np.percentile([r.min_distance for r in records], 1)),
         "min_ttc": float(ttc.min()),
-        "min_ttc_p1": float(np.percentile(ttc, 1)),
+        "min_ttc_p1": percentile(ttc, 1),
         "hardest_braking": float(min(r.hardest_braking for r in records)),
         "mean_abs_jerk": float(np.mean([r.jerk for r in records])),
         "interventions_per_drive": float(np.mean([r.interventions for r in records])),

@@ -78,14 +78,23 @@ class Campaign:
     shield: ShieldConfig = field(default_factory=ShieldConfig)
 
 
+@dataclass(frozen=True)
+class CellDrives:
+    """One weather and seed's drives (lead -> "learned" / "classical" -> records), its closest drive
+    driven again with its trace, and that drive's rank (:func:`_closeness`) among the other cells'."""
+
+    drives: dict[str, dict[str, list[DriveRecord]]]
+    closest: dict[str, Any]
+    closeness: tuple[bool, float, float]
+
+
 def campaign_cell(
     best: Path, plan: Campaign, drives: int, seed: int, threads: int, classical: bool
-) -> dict[str, Any]:
-    """One weather and seed's ACC behind every lead (``drives``: lead -> who -> records), and
-    (``classical``) the classical controller from the same starts: it reads the true state, so one
-    weather's drives stand for every weather's; and its closest drive's trace (``closest``)."""
+) -> CellDrives:
+    """One weather and seed's ACC behind every lead, and (``classical``) the classical controller from
+    the same starts: it reads the true state, so one weather's drives stand for every weather's."""
     use_threads(threads)
-    out: dict[str, Any] = {}
+    out: dict[str, dict[str, list[DriveRecord]]] = {}
     acc = None
     for name, spec in plan.leads.items():
         config = drive_config(best, spec)
@@ -103,7 +112,7 @@ def campaign_cell(
     config = drive_config(best, plan.leads[lead])
     (again,) = run_drives(config, ShieldedLearnedACC.of(acc, config, plan.shield), [worst.start], trace=True)
     closest = {"lead": lead, "seed": seed, "trace": again.trace or []}
-    return {"drives": out, "closest": closest, "closeness": _closeness((lead, worst))}
+    return CellDrives(drives=out, closest=closest, closeness=_closeness((lead, worst)))
 
 
 def _closeness(found: tuple[str, DriveRecord]) -> tuple[bool, float, float]:
@@ -133,11 +142,10 @@ def campaign(grid: Grid, root: Path, plan: Campaign) -> dict[str, Any]:
     results = Parallel(n_jobs=launch.local_jobs(grid.jobs, grid.threads))(
         delayed(campaign_cell)(bests[c], plan, share[c[1]], c[1], grid.threads, c[0] == first) for c in cells
     )
-    by_cell = {cell: found["drives"] for cell, found in zip(cells, results, strict=True)}
+    found_in = dict(zip(cells, results, strict=True))
+    by_cell = {cell: found.drives for cell, found in found_in.items()}
     closest = {  # per weather the closest of its cells' closest drives (the first seed's on a tie)
-        w: min((f for c, f in zip(cells, results, strict=True) if c[0] == w), key=lambda f: f["closeness"])[
-            "closest"
-        ]
+        w: min((f for c, f in found_in.items() if c[0] == w), key=lambda f: f.closeness).closest
         for w in grid.weathers
     }
     for (_, s), found in by_cell.items():  # the classical drives of the first weather stand for all

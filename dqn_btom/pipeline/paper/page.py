@@ -113,7 +113,9 @@ def _against_published(summary: dict[str, Any]) -> list[str]:
     """Per published reproduction, every quantity both claim: the two intervals and whether they overlap."""
     lines = []
     for found in summary.get("verdict", []):
-        lines += ["", f"## Against the published results: {found['published']}", ""]
+        seeds = found.get("published_seeds")
+        count = f", {len(seeds)} seeds" if seeds else ""
+        lines += ["", f"## Against the published results: {found['published']}{count}", ""]
         lines += ["| target | cell | yours | published | overlap |", "|---|---|---|---|---|"]
         lines += [
             f"| {r['target']} | {r['cell']} | {r['yours']} | {r['published']} | {_yes(r['agree'])} |"

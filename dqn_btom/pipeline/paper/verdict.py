@@ -1,14 +1,16 @@
 """A reproduction set against the published ones: for every quantity the report claims (a target's
 cell, :mod:`.claims`), whether this machine's 95% interval over seeds and the published one overlap, and
 one line for the lot, with the CPU of each side. The published results are the claims of a committed
-reproduction, one file per CPU type (``results/published/<cpu>.json``, written by ``dqn-btom-reproduce
---publish``), so a user whose run misses a bar can tell their machine's draw from the package's fault.
+reproduction, one file per CPU type and set of seeds (``results/published/<cpu>-seeds-0-1-2.json``,
+written by ``dqn-btom-reproduce --publish``), so a user whose run misses a bar can tell their machine's
+draw from the package's fault.
 """
 
 from __future__ import annotations
 
 import json
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,13 +27,21 @@ def cpu_type(machine: str) -> str:
     return re.sub(r"[^a-z0-9_]+", "-", " ".join(parts).lower()).strip("-") or "unknown"
 
 
+def published_name(machine: str, seeds: Sequence[int]) -> str:
+    """The file a reproduction is published as: its CPU type and its seeds (the three-seed and the
+    ten-seed grid of one CPU type are kept side by side)."""
+    return f"{cpu_type(machine)}-seeds-{'-'.join(map(str, seeds))}.json"
+
+
 def publish(summary: dict[str, Any], folder: Path = PUBLISHED) -> Path:
-    """Keep ``summary``'s claims as the published results of its CPU type; returns the file."""
+    """Keep ``summary``'s claims as the published results of its CPU type and seeds; returns the file."""
     if not summary.get("claims"):
         raise ValueError("the summary has no claims to publish: write it with this version's report first")
+    if not summary.get("machine") or not _seeds(summary):
+        raise ValueError("the summary names no machine or no seeds: write it with this version's report")
     record = {k: summary.get(k) for k in ("machine", "finished_at", "wall_time_s")}
-    record |= {"grid": _grid(summary), "claims": summary["claims"]}
-    path = folder / f"{cpu_type(str(summary.get('machine', '')))}.json"
+    record |= {"grid": _grid(summary), "seeds": _seeds(summary), "claims": summary["claims"]}
+    path = folder / published_name(summary["machine"], _seeds(summary))
     runs.write_atomic(path, json.dumps(runs.finite(record), indent=1) + "\n")
     return path
 
@@ -73,6 +83,7 @@ def compare(summary: dict[str, Any], published: dict[str, Any]) -> dict[str, Any
     return {
         "published": published.get("machine"),
         "published_at": published.get("finished_at"),
+        "published_seeds": published.get("seeds"),
         "this_run": same,
         "agree": sum(r["agree"] for r in rows),
         "of": len(rows),
@@ -83,6 +94,11 @@ def compare(summary: dict[str, Any], published: dict[str, Any]) -> dict[str, Any
 def _grid(summary: dict[str, Any]) -> Any:
     grid = summary.get("grid")
     return grid.get("name") if isinstance(grid, dict) else grid
+
+
+def _seeds(summary: dict[str, Any]) -> list[int] | None:
+    grid = summary.get("grid")
+    return grid.get("seeds") if isinstance(grid, dict) else None
 
 
 def load_published(folder: Path | None) -> list[dict[str, Any]]:
@@ -111,10 +127,12 @@ def verdicts(summary: dict[str, Any], folder: Path | None) -> list[dict[str, Any
 def line(verdict: dict[str, Any], machine: str | None) -> str:
     """The one line a reproduction ends with."""
     note = "; the published run is this one" if verdict["this_run"] else ""
+    seeds = verdict.get("published_seeds")
+    count = f", {len(seeds)} seeds" if seeds else ""
     return (
         f"Your reproduction agrees with the published results on {verdict['agree']} of {verdict['of']} "
         f"quantities (95% intervals over seeds overlap; yours: {machine}; published: {verdict['published']}, "
-        f"{verdict['published_at']}{note})"
+        f"{verdict['published_at']}{count}{note})"
     )
 
 

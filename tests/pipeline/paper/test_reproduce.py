@@ -139,10 +139,12 @@ def test_publish_keeps_a_summarys_claims_for_its_cpu_type_and_a_missing_one_is_o
     results.mkdir()
     claim = {"target": "t", "cell": "c", "per_seed": [1.0, 1.0], "point": 1.0, "low": 1.0, "high": 1.0}
     machine = "AMD EPYC, x86_64, AVX2, 2 cores, Python 3.11.7"
-    (results / "summary.json").write_text(json.dumps({"machine": machine, "claims": [claim]}))
+    grid = {"name": "paper", "seeds": [0, 1, 2]}
+    (results / "summary.json").write_text(json.dumps({"machine": machine, "grid": grid, "claims": [claim]}))
     main(args)
-    assert "as " + str(published / "amd-epyc-x86_64-avx2.json") in capsys.readouterr().out
-    assert json.loads((published / "amd-epyc-x86_64-avx2.json").read_text())["claims"] == [claim]
+    name = "amd-epyc-x86_64-avx2-seeds-0-1-2.json"
+    assert "as " + str(published / name) in capsys.readouterr().out
+    assert json.loads((published / name).read_text())["claims"] == [claim]
 
 
 def test_each_acca_sweep_drives_with_the_acc_of_its_weather_and_seed(tmp_path):

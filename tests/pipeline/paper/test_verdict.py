@@ -14,8 +14,9 @@ def claim(cell: str, low: float, high: float, target: str = "t") -> dict:
             "high": high, "bar": 0.9, "at_least": True, "met": low >= 0.9}  # fmt: skip
 
 
-def summary(*claims: dict, machine: str = AVX2, at: str = "2026-12-24 10:00:00") -> dict:
-    return {"machine": machine, "finished_at": at, "grid": {"name": "paper"}, "claims": list(claims)}
+def summary(*claims: dict, machine: str = AVX2, at: str = "2026-12-24 10:00:00", seeds=(0, 1, 2)) -> dict:
+    grid = {"name": "paper", "seeds": list(seeds)}
+    return {"machine": machine, "finished_at": at, "grid": grid, "claims": list(claims)}
 
 
 @pytest.mark.parametrize(
@@ -53,12 +54,19 @@ def test_a_published_run_compared_with_itself_says_so():
 
 def test_publish_keeps_the_claims_per_cpu_type_and_every_published_file_is_compared(tmp_path):
     path = publish(summary(claim("a", 0.8, 0.9)), tmp_path / "published")
-    assert path.name == "amd-epyc-x86_64-avx2.json"
+    assert path.name == "amd-epyc-x86_64-avx2-seeds-0-1-2.json"
     assert json.loads(path.read_text())["claims"][0]["cell"] == "a"
     publish(summary(claim("a", 0.1, 0.2), machine="Intel Xeon, x86_64, AVX-512, 2 cores, Python 3.11.7"),
             tmp_path / "published")  # fmt: skip
+    ten = publish(summary(claim("a", 0.7, 0.75), seeds=range(10)), tmp_path / "published")
+    assert ten.name == "amd-epyc-x86_64-avx2-seeds-0-1-2-3-4-5-6-7-8-9.json" and path.is_file()  # beside it
     found = verdicts(summary(claim("a", 0.85, 0.95), at="later"), tmp_path / "published")
-    assert [(v["published"].split(",")[0], v["agree"]) for v in found] == [("AMD EPYC", 1), ("Intel Xeon", 0)]
+    assert [(v["published"].split(",")[0], len(v["published_seeds"]), v["agree"]) for v in found] == [
+        ("AMD EPYC", 10, 0),
+        ("AMD EPYC", 3, 1),
+        ("Intel Xeon", 3, 0),
+    ]  # in the files' order
+    assert "2026-12-24 10:00:00, 10 seeds)" in line(found[0], AVX2)
     assert verdicts(summary(), tmp_path / "none") == [] and verdicts(summary(), None) == []
     assert lines(summary(), tmp_path / "none") == [
         f"no published results of grid paper in {tmp_path / 'none'}/ to compare with"
@@ -70,7 +78,8 @@ def test_publish_keeps_the_claims_per_cpu_type_and_every_published_file_is_compa
 @pytest.mark.parametrize(
     ("content", "message"),
     [(None, "is missing: reproduce first"), ("{not json", "is not a summary"), ("[1]", "is not a summary"),
-     ('{"machine": "x"}', "no claims to publish")],
+     ('{"machine": "x"}', "no claims to publish"),
+     ('{"grid": {"name": "paper", "seeds": [0]}, "claims": [{"target": "t"}]}', "names no machine")],
 )  # fmt: skip
 def test_publishing_a_summary_that_is_not_there_or_not_one_is_one_line_and_writes_nothing(
     tmp_path, content, message
