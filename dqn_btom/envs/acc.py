@@ -151,7 +151,7 @@ class ACCEnv(gym.Env):
     ``start_time`` (s into the lead's profile) for one episode.
 
     The set gap is a goal: it changes the reward only, never the dynamics or the termination. So
-    ``info["achieved"]`` (gap, speed, collision) and :meth:`reward_for_goal` let a learner replay any
+    ``info["achieved"]`` (gap, speed, collision, acceleration) and :meth:`reward_for_goal` replay any
     step under another set gap (not named ``compute_reward``: SB3 would take the env for a goal env
     with achieved/desired-goal observations). ``info["aux_targets"]`` (``AUX_TARGETS``: the time gap up
     to 10 s, its log, distance / 50 m, opening speed (lead - ego) / 5 m/s, gap - set gap, and whether
@@ -243,6 +243,7 @@ class ACCEnv(gym.Env):
         self.world.reset(ego_speed=ego_speed, initial_distance=distance, start_time=start)
         self._start_time = start
         self._steps = 0
+        self._accel = 0.0  # the acceleration the last decision held (the comfort term's)
         self._stack.fill(self._render(self._scratch))
         return self.observation(), self._info(None)
 
@@ -250,11 +251,12 @@ class ACCEnv(gym.Env):
         if not self.action_space.contains(action):
             raise ValueError(f"action must be an integer in [0, {self.action_space.n}), got {action!r}")
         world = self.world
-        world.hold(self._accelerations[int(action)], self._physics_steps)
+        self._accel = self._accelerations[int(action)]
+        world.hold(self._accel, self._physics_steps)
         self._steps += 1
         self.capture_frame()
         terms = self.config.reward.terms(
-            world.zone, world.collided, world.ego_speed, world.time_gap, self.set_gap
+            world.zone, world.collided, world.ego_speed, world.time_gap, self.set_gap, self._accel
         )
         terminated = world.collided
         truncated = not terminated and (
@@ -272,17 +274,17 @@ class ACCEnv(gym.Env):
         self.set_gap = float(set_gap)
 
     def reward_for_goal(self, achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """The reward of steps that ended in ``achieved`` rows (gap, speed, collision) under set gaps
-        ``goal`` (one per row): exactly :meth:`step`'s reward, vectorised."""
-        achieved = np.asarray(achieved, np.float64).reshape(-1, 3)
-        gap, speed, collided = achieved[:, 0], achieved[:, 1], achieved[:, 2] > 0.5
+        """The reward of steps that ended in ``achieved`` rows (gap, speed, collision, acceleration held)
+        under set gaps ``goal`` (one per row): exactly :meth:`step`'s reward, vectorised."""
+        achieved = np.asarray(achieved, np.float64).reshape(-1, 4)
+        gap, speed, collided, accel = achieved[:, 0], achieved[:, 1], achieved[:, 2] > 0.5, achieved[:, 3]
         zone = self.config.world.zones.classify_many(gap)
         goal = np.asarray(goal).reshape(-1)
-        return sum(self.config.reward.batch_terms(zone, collided, speed, gap, goal).values())
+        return sum(self.config.reward.batch_terms(zone, collided, speed, gap, goal, accel).values())
 
     @staticmethod
     def achieved_goal(achieved: np.ndarray) -> np.ndarray:
-        """The set gap that ``achieved`` rows (gap, speed, collision) meet exactly: their gap."""
+        """The set gap that ``achieved`` rows (gap, speed, collision, acceleration) meet: their gap."""
         return np.asarray(achieved)[..., :1]
 
     def capture_frame(self) -> None:
@@ -341,7 +343,7 @@ class ACCEnv(gym.Env):
             "set_gap": self.set_gap,
             "time": world.time,
             "reward_terms": terms or {},
-            "achieved": np.array([world.time_gap, world.ego_speed, world.collided], np.float32),
+            "achieved": np.array([world.time_gap, world.ego_speed, world.collided, self._accel], np.float32),
             "aux_targets": np.array(
                 [
                     min(world.time_gap, 10.0),

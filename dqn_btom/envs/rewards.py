@@ -29,10 +29,13 @@ class ACCReward:
     """Weights of eq. (3)'s named terms, plus our gap-tracking term and an overall scale.
 
     r = scale * (collision * r_coll + green * r_green + yellow * r_yellow + red * r_red + speed * v^2
-    + alive + gap_tracking * (gap_error_cap - min(|tau - tau_set|, gap_error_cap))), r_coll = -1 on
-    collision, r_green = r_yellow = +1 and r_red = -1 while the lead is in that zone. ``gap_tracking = 0``
-    gives eq. (3) as printed. The tracking term is a bonus that falls off linearly with the gap error,
-    never a penalty: a penalty per step would make ending the episode by a collision pay.
+    + alive + gap_tracking * (gap_error_cap - min(|tau - tau_set|, gap_error_cap)) - comfort * |a|),
+    r_coll = -1 on collision, r_green = r_yellow = +1 and r_red = -1 while the lead is in that zone.
+    ``gap_tracking = 0`` gives eq. (3) as printed. The tracking term is a bonus that falls off linearly
+    with the gap error, never a penalty: a penalty per step would make ending the episode by a collision
+    pay. ``comfort`` (per m/s² of the acceleration the decision held; 0 in the paper) prices every change
+    of speed, so that an ACC whose reading of a far lead is noisy holds its speed rather than chase the
+    noise (docs/notebook/learned_acc.md, "The conservative driver in the wet").
     """
 
     collision: float = 200.0
@@ -43,14 +46,17 @@ class ACCReward:
     alive: float = 0.1
     gap_tracking: float = 0.0
     gap_error_cap: float = 2.0
+    comfort: float = 0.0
     scale: float = 1.0
 
     def __post_init__(self) -> None:
         _check_weights(self, "reward")
 
-    def terms(self, zone: Zone, collided: bool, speed: float, gap: float, set_gap: float) -> dict[str, float]:
+    def terms(
+        self, zone: Zone, collided: bool, speed: float, gap: float, set_gap: float, accel: float = 0.0
+    ) -> dict[str, float]:
         """Each weighted, scaled term of the reward; their sum is the reward."""
-        terms = self.batch_terms(zone, collided, speed, gap, set_gap)
+        terms = self.batch_terms(zone, collided, speed, gap, set_gap, accel)
         return {name: float(value) for name, value in terms.items()}
 
     def batch_terms(
@@ -60,6 +66,7 @@ class ACCReward:
         speed: np.ndarray | float,
         gap: np.ndarray | float,
         set_gap: np.ndarray | float,
+        accel: np.ndarray | float = 0.0,
     ) -> dict[str, np.ndarray]:
         """:meth:`terms` for arrays of steps (zones as ``Zone`` integers): what replaying a step under
         another set gap recomputes."""
@@ -73,6 +80,7 @@ class ACCReward:
             "speed": self.speed * speed * speed,
             "alive": np.full(np.shape(gap_error), self.alive),
             "gap_tracking": self.gap_tracking * (self.gap_error_cap - gap_error),
+            "comfort": -self.comfort * np.abs(np.asarray(accel, np.float64)) + np.zeros(np.shape(gap_error)),
         }
         return {name: self.scale * value for name, value in raw.items()}
 

@@ -23,6 +23,7 @@ ACC_WEIGHTS = st.builds(
     alive=WEIGHT,
     gap_tracking=WEIGHT,
     gap_error_cap=st.floats(0.1, 5.0),
+    comfort=WEIGHT,
     scale=st.floats(0.01, 3.0),
 )
 
@@ -35,11 +36,12 @@ ACC_WEIGHTS = st.builds(
     speed=st.floats(0.0, 40.0),
     gap=st.floats(0.0, 30.0),
     set_gap=st.floats(0.5, 8.0),
+    accel=st.floats(-3.5, 2.0),
 )
 def test_each_eq3_term_is_its_weight_in_its_own_situation_and_zero_elsewhere(
-    r, zone, collided, speed, gap, set_gap
+    r, zone, collided, speed, gap, set_gap, accel
 ):
-    terms = r.terms(zone, collided, speed, gap, set_gap)
+    terms = r.terms(zone, collided, speed, gap, set_gap, accel)
     s = r.scale
     assert terms["collision"] == pytest.approx(-s * r.collision if collided else 0.0)
     assert terms["green"] == pytest.approx(s * r.green if zone == Zone.GREEN else 0.0)
@@ -52,19 +54,22 @@ def test_each_eq3_term_is_its_weight_in_its_own_situation_and_zero_elsewhere(
     error = abs(gap - set_gap)
     bonus = s * r.gap_tracking * max(r.gap_error_cap - error, 0.0)  # linear fall-off, never negative
     assert terms["gap_tracking"] == pytest.approx(bonus, abs=1e-9)
-    assert set(terms) == {"collision", "green", "yellow", "red", "speed", "alive", "gap_tracking"}
+    assert terms["comfort"] == pytest.approx(-s * r.comfort * abs(accel))  # braking costs as accelerating
+    assert set(terms) == {"collision", "green", "yellow", "red", "speed", "alive", "gap_tracking", "comfort"}
 
 
 @settings(max_examples=50, deadline=None)
 @given(
     r=ACC_WEIGHTS,
-    steps=st.lists(st.tuples(ZONES, st.booleans(), st.floats(0, 40), st.floats(0, 30)), min_size=1),
+    steps=st.lists(
+        st.tuples(ZONES, st.booleans(), st.floats(0, 40), st.floats(0, 30), st.floats(-3.5, 2.0)), min_size=1
+    ),
 )
 def test_the_batched_terms_are_the_single_step_terms_row_by_row(r, steps):
-    zone, collided, speed, gap = (np.array(column) for column in zip(*steps, strict=True))
-    batch = r.batch_terms(zone, collided, speed, gap, 2.5)
-    for i, (z, c, v, g) in enumerate(steps):
-        for name, value in r.terms(Zone(z), c, v, g, 2.5).items():
+    zone, collided, speed, gap, accel = (np.array(column) for column in zip(*steps, strict=True))
+    batch = r.batch_terms(zone, collided, speed, gap, 2.5, accel)
+    for i, (z, c, v, g, a) in enumerate(steps):
+        for name, value in r.terms(Zone(z), c, v, g, 2.5, a).items():
             assert batch[name][i] == pytest.approx(value)
 
 
