@@ -113,9 +113,8 @@ def _against_published(summary: dict[str, Any]) -> list[str]:
     """Per published reproduction, every quantity both claim: the two intervals and whether they overlap."""
     lines = []
     for found in summary.get("verdict", []):
-        seeds = found.get("published_seeds")
-        count = f", {len(seeds)} seeds" if seeds else ""
-        lines += ["", f"## Against the published results: {found['published']}{count}", ""]
+        heading = f"## Against the published results: {found['published']}{verdict.seed_count(found)}"
+        lines += ["", heading, ""]
         lines += ["| target | cell | yours | published | overlap |", "|---|---|---|---|---|"]
         lines += [
             f"| {r['target']} | {r['cell']} | {r['yours']} | {r['published']} | {_yes(r['agree'])} |"

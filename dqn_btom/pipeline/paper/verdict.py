@@ -124,11 +124,16 @@ def verdicts(summary: dict[str, Any], folder: Path | None) -> list[dict[str, Any
     return [compare(summary, p) for p in load_published(folder) if p.get("grid") == _grid(summary)]
 
 
+def seed_count(verdict: dict[str, Any]) -> str:
+    """The published run's seed count as the verdict line writes it (", 10 seeds"; "" where it named none)."""
+    seeds = verdict.get("published_seeds")
+    return f", {len(seeds)} seeds" if seeds else ""
+
+
 def line(verdict: dict[str, Any], machine: str | None) -> str:
     """The one line a reproduction ends with."""
     note = "; the published run is this one" if verdict["this_run"] else ""
-    seeds = verdict.get("published_seeds")
-    count = f", {len(seeds)} seeds" if seeds else ""
+    count = seed_count(verdict)
     return (
         f"Your reproduction agrees with the published results on {verdict['agree']} of {verdict['of']} "
         f"quantities (95% intervals over seeds overlap; yours: {machine}; published: {verdict['published']}, "

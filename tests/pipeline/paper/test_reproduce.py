@@ -21,10 +21,13 @@ from ..summaries import numbers
 GRIDS = Path(__file__).resolve().parents[3] / "grids"
 
 
-@pytest.mark.parametrize("name", ["paper", "quick"])
+VARIANTS = sorted(p.stem for p in GRIDS.glob("paper_*.yaml"))
+
+
+@pytest.mark.parametrize("name", ["paper", "quick", *VARIANTS])
 def test_the_shipped_grids_load(name):
     grid = Grid.load(GRIDS / f"{name}.yaml")
-    assert grid.name == name and grid.experiment == name
+    assert grid.name == name and grid.experiment == name.split("_")[0]
     assert set(grid.weathers) == {"clear_noon", "wet_sunset"} and set(grid.drivers) == {
         "aggressive",
         "conservative",
@@ -34,6 +37,20 @@ def test_the_shipped_grids_load(name):
 def test_the_paper_grid_is_the_issues_grid():
     grid = Grid.load(GRIDS / "paper.yaml")
     assert grid.seeds == (0, 1, 2)
+
+
+@pytest.mark.parametrize("name", VARIANTS)
+def test_a_variant_grid_is_the_paper_grid_and_what_its_name_says(name):
+    """A variant runs every run of the paper grid with its own change on top: it keeps every override
+    of every stage (it fell out of step once, comparing a 600-episode ACC with the 900-episode one) and
+    adds only keys the paper grid leaves alone."""
+    paper, variant = Grid.load(GRIDS / "paper.yaml"), Grid.load(GRIDS / f"{name}.yaml")
+    assert (variant.seeds, variant.weathers, variant.drivers) == (paper.seeds, paper.weathers, paper.drivers)
+    for stage in ("overrides", "acc", "acca"):
+        ours, theirs = list(getattr(paper, stage)), list(getattr(variant, stage))
+        assert theirs[: len(ours)] == ours, (name, stage)
+        keys = {o.split("=")[0] for o in ours}
+        assert not {o.split("=")[0] for o in theirs[len(ours) :]} & keys, (name, stage)
 
 
 def test_the_paper_grids_acc_and_assistant_see_through_one_camera():
