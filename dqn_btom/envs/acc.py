@@ -62,6 +62,8 @@ class ACCConfig:
     shield_frames: int = 1
     # the stacked frames this many steps apart (dqn_btom/envs/frame_stack.py); 1: each step's frame
     stack_stride: int = 1
+    # each frame the mean of the last this many physics steps' (World.expose; the shield's is not)
+    exposure_frames: int = 1
 
     def __post_init__(self) -> None:
         presets.require_finite(self, "acc")
@@ -94,15 +96,12 @@ class ACCConfig:
             raise ValueError(
                 f"acc.frame_stack, stack_stride must be >= 1: {self.frame_stack}, {self.stack_stride}"
             )
-        if not 1 <= self.shield_frames <= steps:
-            raise ValueError(f"acc.shield_frames must lie in [1, {round(steps)}], got {self.shield_frames}")
-        if (
-            self.lead_start_range is not None
-            and not 0 <= self.lead_start_range[0] <= self.lead_start_range[1]
-        ):
-            raise ValueError(
-                f"acc.lead_start_range must satisfy 0 <= low <= high, got {self.lead_start_range}"
-            )
+        for key in ("shield_frames", "exposure_frames"):
+            if not 1 <= getattr(self, key) <= steps:
+                raise ValueError(f"acc.{key} must lie in [1, {round(steps)}], got {getattr(self, key)}")
+        start = self.lead_start_range
+        if start is not None and not 0 <= start[0] <= start[1]:
+            raise ValueError(f"acc.lead_start_range must satisfy 0 <= low <= high, got {start}")
         speeds = self.lead_speed_range
         if speeds is not None and not 0 < speeds[0] <= speeds[1] <= dyn.max_speed:
             raise ValueError(
@@ -111,13 +110,9 @@ class ACCConfig:
         closing = self.initial_closing_range
         if closing is not None and not closing[0] <= closing[1]:
             raise ValueError(f"acc.initial_closing_range must satisfy low <= high, got {closing}")
-        if (
-            self.initial_gap_range is not None
-            and not 0 < self.initial_gap_range[0] <= self.initial_gap_range[1]
-        ):
-            raise ValueError(
-                f"acc.initial_gap_range must satisfy 0 < low <= high, got {self.initial_gap_range}"
-            )
+        gaps = self.initial_gap_range
+        if gaps is not None and not 0 < gaps[0] <= gaps[1]:
+            raise ValueError(f"acc.initial_gap_range must satisfy 0 < low <= high, got {gaps}")
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> ACCConfig:
@@ -177,7 +172,7 @@ class ACCEnv(gym.Env):
         self.config = config
         self.render_mode = render_mode
         self.world = World(config.world)
-        self.world.remember(config.shield_frames - 1)
+        self.world.remember(max(config.shield_frames, config.exposure_frames) - 1)
         self._shield_rng, self._episodes = np.random.default_rng(0), 0
         self._leads = (self.world.lead, *(load_lead_profile(lead) for lead in config.lead_mix))
         self._physics_steps = round(config.decision_period / config.world.dynamics.dt)
@@ -193,7 +188,7 @@ class ACCEnv(gym.Env):
         self.action_space = spaces.Discrete(len(config.accelerations))
         self._accelerations = tuple(float(a) for a in config.accelerations)
         self._stack = FrameStack(cam.height, cam.width, config.frame_stack, config.stack_stride)
-        self._scratch = np.zeros((cam.height, cam.width, 3), np.uint8)
+        self._scratch, self._raw = np.zeros((2, cam.height, cam.width, 3), np.uint8)
         self._lit = False  # whether the newest frame shows the brake lights lit (an affordance target)
         self.set_gap = config.set_gap if config.set_gap is not None else config.set_gap_range[0]
         self._steps, self._start_time = 0, 0.0
@@ -305,14 +300,18 @@ class ACCEnv(gym.Env):
         travel = np.zeros(frames)
         for k in range(frames - 1):
             _, travel[k] = self.world.render_recent(frames - 1 - k, self._shield_rng, images[k])
-        images[-1] = self._stack.newest
+        images[-1] = self._raw if self.config.exposure_frames > 1 else self._stack.newest
         return images, travel
 
     def _render(self, out: np.ndarray) -> np.ndarray:
         share = self.config.brake_light_share
         lit = True if share > 0 and self.np_random.random() < share else None
         self._lit = bool(self.world.lead_braking) if lit is None else lit
-        return self.world.render(self.np_random, out=out, brake_lights=lit)
+        self.world.render(self.np_random, out=out, brake_lights=lit)
+        if self.config.exposure_frames > 1:
+            self._raw[...] = out  # the shield's
+            self.world.expose(out, self.config.exposure_frames, self.np_random, lit)
+        return out
 
     def render(self) -> np.ndarray | None:
         if self.render_mode == "rgb_array":
@@ -328,8 +327,8 @@ class ACCEnv(gym.Env):
 
     def _info(self, terms: dict[str, float] | None) -> dict[str, Any]:
         world = self.world
-        frames = self.config.shield_frames
-        view = {} if frames == 1 else {"shield_view": self.shield_view(frames)}
+        frames, exposed = self.config.shield_frames, self.config.exposure_frames > 1
+        view = {"shield_view": self.shield_view(frames)} if frames > 1 or exposed else {}
         return {
             **view,
             "gap": world.time_gap,

@@ -13,8 +13,9 @@ def check_fits(
     trained: Mapping[str, Any] | None, acc: ACCConfig, gap_range: tuple[float, float] | None, where: str
 ) -> None:
     """Fail in one line where ``acc`` is not the ACC env the checkpoint learnt in: a checkpoint of another
-    kind (an assistant's, a Gym env's), or another camera, action set, decision period or frame stack —
-    naming both values whole and the overrides that make this env fit — or set gaps outside its range."""
+    kind (an assistant's, a Gym env's), or another camera, action set, decision period, frame stack or
+    exposure — naming both values whole and the overrides that make this env fit — or set gaps outside its
+    range."""
     if trained is None:
         return  # a checkpoint from before env configs were recorded: the weights' shapes still decide
     if "world" not in trained or "accelerations" not in trained:
@@ -26,6 +27,7 @@ def check_fits(
         "accelerations": (list(trained["accelerations"]), list(now["accelerations"])),
         "decision_period": (trained["decision_period"], now["decision_period"]),
         "frame_stack": (trained["frame_stack"], now["frame_stack"]),
+        "exposure_frames": (trained.get("exposure_frames", 1), now["exposure_frames"]),
     }
     for key, (then, here) in checks.items():
         if then != here:

@@ -120,8 +120,9 @@ class ShieldPerception:
         return self.read_views([(np.asarray(image)[None, ..., -3:], np.zeros(1)) for image in images])
 
     def read_observations(self, observations: Sequence[Any]) -> list[tuple[float, bool | None]]:
-        """:meth:`read_views` of each observation's ``VIEW``, or of its newest frame where it reads one."""
-        if self.frames == 1:
+        """:meth:`read_views` of each observation's ``VIEW``, or of its newest frame where it reads one
+        and the env gave no view (an exposed frame is an average: the view holds the frame unaveraged)."""
+        if self.frames == 1 and not any(VIEW in obs for obs in observations):
             return self.read([obs["image"] for obs in observations])
         if any(VIEW not in obs for obs in observations):
             raise ValueError(f"a shield reading {self.frames} frames needs each observation's {VIEW!r}")
@@ -157,8 +158,9 @@ def seen_in(obs: Mapping[str, Any], info: Mapping[str, Any]) -> Mapping[str, Any
 
 
 def with_view(obs: dict[str, Any], env: ACCEnv, frames: int) -> dict[str, Any]:
-    """``obs`` with the last ``frames`` frames of ``env`` for a shield reading several (``VIEW``)."""
-    if frames > 1:
+    """``obs`` with the last ``frames`` frames of ``env`` for a shield reading several, or the newest
+    unaveraged where the env exposes its frames longer (``VIEW``)."""
+    if frames > 1 or env.config.exposure_frames > 1:
         obs[VIEW] = env.shield_view(frames)
     return obs
 

@@ -176,6 +176,26 @@ class World:
         lit = self.lead_braking if brake_lights is None else brake_lights
         return self.camera.render(self.distance, self.ego_position, lit, rng, out)
 
+    def expose(
+        self,
+        image: np.ndarray,
+        frames: int,
+        rng: np.random.Generator | None = None,
+        brake_lights: bool | None = None,
+    ) -> np.ndarray:
+        """``image`` (this step's frame, :meth:`render`'s) averaged in place with the frames of the
+        ``frames - 1`` physics steps before it (as many as :meth:`remember` keeps): a longer exposure, over
+        which the frames' independent sensor noise averages out while the lead moves a little."""
+        extra = min(frames - 1, 0 if self._recent is None else len(self._recent))
+        if extra:
+            total = image.astype(np.uint16)
+            for back in range(1, extra + 1):
+                distance, ego, braked = self.recent(back)
+                lit = braked if brake_lights is None else brake_lights
+                total += self.camera.render(distance, ego, lit, rng)
+            image[...] = (total + (extra + 1) // 2) // (extra + 1)
+        return image
+
     def render_recent(
         self, back: int, rng: np.random.Generator | None = None, out: np.ndarray | None = None
     ) -> tuple[np.ndarray, float]:

@@ -281,7 +281,38 @@ def test_a_shield_reading_several_frames_gets_those_of_the_last_steps_and_the_ac
         assert not np.array_equal(frames[0], frames[-1])
 
 
+@pytest.mark.parametrize("key", ["shield_frames", "exposure_frames"])
 @pytest.mark.parametrize("frames", [0, 21])
-def test_a_shield_view_longer_than_a_decision_or_empty_is_refused(frames):
-    with pytest.raises(ValueError, match="acc.shield_frames must lie in \\[1, 20\\]"):
-        ACCConfig(shield_frames=frames)
+def test_a_shield_view_or_exposure_longer_than_a_decision_or_empty_is_refused(key, frames):
+    with pytest.raises(ValueError, match=f"acc.{key} must lie in \\[1, 20\\]"):
+        ACCConfig(**{key: frames})
+
+
+def test_an_exposure_is_the_rounded_mean_of_the_last_steps_frames_and_the_shield_gets_the_newest_whole():
+    clear = ACCConfig(world=WorldConfig(lead="sinusoidal"), set_gap=2.0, exposure_frames=4)  # no sensor noise
+    env = ACCEnv(clear)
+    env.reset(seed=1)
+    for _ in range(3):
+        obs, *_, info = env.step(HOLD)
+        world = env.world
+        frames = [world.render()] + [world.render_recent(back)[0] for back in (1, 2, 3)]
+        total = np.sum(np.array(frames, np.uint16), axis=0)
+        np.testing.assert_array_equal(obs["image"], (total + 2) // 4)
+        assert not np.array_equal(frames[0], frames[3])  # the lead moved over the exposure
+        # the shield's perception was measured on single frames, and an average smears a closing lead
+        view, travel = info["shield_view"]
+        assert view.shape == (1, *obs["image"].shape) and list(travel) == [0.0]
+        np.testing.assert_array_equal(view[0], frames[0])
+        assert not np.array_equal(view[0], obs["image"])
+
+
+def test_an_exposure_averages_the_wet_sensor_noise_out():
+    """Steady following, where only the noise changes a frame: eight frames a frame cut its
+    frame-to-frame change to well under the one frame's (independent noise: 1/sqrt(8) = 0.35)."""
+    spread = {}
+    for frames in (1, 8):
+        wet = ACCConfig(world=WorldConfig(weather="wet_sunset"), set_gap=5.0, exposure_frames=frames)
+        env = ACCEnv(wet)
+        images = [env.reset(seed=0)[0]["image"]] + [env.step(HOLD)[0]["image"] for _ in range(12)]
+        spread[frames] = np.diff(np.array(images, np.float64), axis=0).std()
+    assert spread[8] < 0.6 * spread[1]

@@ -195,6 +195,10 @@ def test_the_acca_can_drive_a_trained_acc_checkpoint(tmp_path):
         ),
         ({"acc": {"decision_period": 0.5}}, "trained with acc.decision_period=1.0, this env has 0.5"),
         (
+            {"acc": {"exposure_frames": 8}},
+            "trained with acc.exposure_frames=1, this env has 8; agent.env.acc.exposure_frames=1 fits it$",
+        ),
+        (
             {"acc": {"set_gap_range": [1.0, 8.0]}, "gap_floor": 1.0, "gap_max": 8.0},
             r"trained on set gaps \[1.2, 7.0\] s; the assistant would set \[1.0, 8.0\] s",
         ),
