@@ -9,6 +9,7 @@ draw from the package's fault.
 from __future__ import annotations
 
 import json
+import math
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -67,11 +68,12 @@ def compare(summary: dict[str, Any], published: dict[str, Any]) -> dict[str, Any
     """Per quantity both claim: the two intervals and whether they overlap (a side without an interval
     — a seed that collided, a single seed — does not agree)."""
     theirs = {_key(c): c for c in published.get("claims", [])}
-    rows = []
+    rows, undefined = [], 0
     for claim in summary.get("claims", []):
         if _key(claim) not in theirs:
             continue
         yours, ref = Interval.from_dict(claim), Interval.from_dict(theirs[_key(claim)])
+        undefined += not all(math.isfinite(v) for v in (yours.low, yours.high, ref.low, ref.high))
         rows.append(
             {"target": claim["target"], "cell": claim["cell"], "yours": str(yours), "published": str(ref),
              "agree": yours.overlaps(ref)}
@@ -87,6 +89,7 @@ def compare(summary: dict[str, Any], published: dict[str, Any]) -> dict[str, Any
         "this_run": same,
         "agree": sum(r["agree"] for r in rows),
         "of": len(rows),
+        "without_interval": undefined,  # of the disagreeing: one side has no interval to compare
         "rows": rows,
     }
 
@@ -134,9 +137,12 @@ def line(verdict: dict[str, Any], machine: str | None) -> str:
     """The one line a reproduction ends with."""
     note = "; the published run is this one" if verdict["this_run"] else ""
     count = seed_count(verdict)
+    undefined = verdict.get("without_interval", 0)
+    apart = f", {undefined} of the rest without an interval on one side" if undefined else ""
     return (
         f"Your reproduction agrees with the published results on {verdict['agree']} of {verdict['of']} "
-        f"quantities (95% intervals over seeds overlap; yours: {machine}; published: {verdict['published']}, "
+        f"quantities (95% intervals over seeds overlap{apart}; yours: {machine}; "
+        f"published: {verdict['published']}, "
         f"{verdict['published_at']}{count}{note})"
     )
 

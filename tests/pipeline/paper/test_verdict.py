@@ -40,8 +40,12 @@ def test_quantities_agree_where_their_intervals_overlap_and_not_where_one_has_no
     found = compare(yours, theirs)
     assert [(r["cell"], r["agree"]) for r in found["rows"]] == [("a", True), ("b", False), ("c", False)]
     assert (found["agree"], found["of"], found["this_run"]) == (1, 3, False)  # "d": not claimed here
+    assert found["without_interval"] == 1  # "c": said apart from "b"'s real disagreement
     text = line(found, AVX2)
-    assert text.startswith("Your reproduction agrees with the published results on 1 of 3 quantities")
+    assert text.startswith(
+        "Your reproduction agrees with the published results on 1 of 3 quantities (95% intervals over "
+        "seeds overlap, 1 of the rest without an interval on one side;"
+    )
     assert "yours: AMD EPYC, x86_64, AVX2" in text and "published: AMD EPYC, x86_64, AVX-512" in text
 
 
