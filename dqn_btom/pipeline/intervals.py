@@ -32,6 +32,11 @@ class Interval:
     low: float
     high: float
 
+    @property
+    def defined(self) -> bool:
+        """Whether it has both bounds (fewer than two finite seeds give none)."""
+        return math.isfinite(self.low) and math.isfinite(self.high)
+
     def overlaps(self, other: Interval) -> bool:
         """Whether the two intervals share a value (False where either has none)."""
         return self.low <= other.high and other.low <= self.high  # NaN compares False

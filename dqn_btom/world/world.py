@@ -190,18 +190,22 @@ class World:
         if extra:
             total = image.astype(np.uint16)
             for back in range(1, extra + 1):
-                distance, ego, braked = self.recent(back)
-                lit = braked if brake_lights is None else brake_lights
-                total += self.camera.render(distance, ego, lit, rng)
+                total += self.render_recent(back, rng, brake_lights=brake_lights)[0]
             image[...] = (total + (extra + 1) // 2) // (extra + 1)
         return image
 
     def render_recent(
-        self, back: int, rng: np.random.Generator | None = None, out: np.ndarray | None = None
+        self,
+        back: int,
+        rng: np.random.Generator | None = None,
+        out: np.ndarray | None = None,
+        brake_lights: bool | None = None,
     ) -> tuple[np.ndarray, float]:
         """The dashcam frame of the state ``back`` physics steps ago (1 to :meth:`remember`'s ``steps``),
-        its brake lights lit as the lead braked then, and the ego's travel since (m)."""
-        distance, ego, lit = self.recent(back)
+        its brake lights as :meth:`render`'s (None: lit as the lead braked then), and the ego's travel
+        since (m)."""
+        distance, ego, braked = self.recent(back)
+        lit = braked if brake_lights is None else brake_lights
         return self.camera.render(distance, ego, lit, rng, out), self.ego_position - ego
 
     def recent(self, back: int) -> tuple[float, float, bool]:

@@ -32,7 +32,8 @@ def test_seeds_that_agree_give_the_point_itself():
 
 def test_one_seed_has_a_point_but_no_interval_and_a_missing_seed_has_neither():
     one = over_seeds([0.8])
-    assert one.point == 0.8 and math.isnan(one.low) and math.isnan(one.high)
+    assert one.point == 0.8 and math.isnan(one.low) and math.isnan(one.high) and not one.defined
+    assert over_seeds([0.8, 0.9]).defined
     assert math.isnan(over_seeds([0.8, math.nan, 0.9]).point)
     assert math.isnan(over_seeds([0.8, None, 0.9]).point)
 

@@ -9,7 +9,6 @@ draw from the package's fault.
 from __future__ import annotations
 
 import json
-import math
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -73,7 +72,7 @@ def compare(summary: dict[str, Any], published: dict[str, Any]) -> dict[str, Any
         if _key(claim) not in theirs:
             continue
         yours, ref = Interval.from_dict(claim), Interval.from_dict(theirs[_key(claim)])
-        undefined += not all(math.isfinite(v) for v in (yours.low, yours.high, ref.low, ref.high))
+        undefined += not (yours.defined and ref.defined)
         rows.append(
             {"target": claim["target"], "cell": claim["cell"], "yours": str(yours), "published": str(ref),
              "agree": yours.overlaps(ref)}
