@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed-stamp
 LAUNCH  = $(if $(LAUNCHER),--launcher $(LAUNCHER)) $(if $(LAUNCHER_SET),--launcher-set $(LAUNCHER_SET)) \
           $(if $(JOBS),--jobs $(JOBS))
 
-.PHONY: venv lock test test-fast lint format bench tensorboard mutation reproduce reproduce-ten-seeds reproduce-quick reproduce-population safety drive clean
+.PHONY: venv lock test test-fast lint format bench tensorboard mutation reproduce reproduce-ten-seeds reproduce-population-ten-seeds reproduce-quick reproduce-population safety drive clean
 
 venv: $(STAMP)
 
@@ -69,11 +69,16 @@ drive: $(STAMP)
 reproduce-population: $(STAMP)
 	$(VENV)/bin/dqn-btom-population --grid grids/population.yaml --results results/population $(if $(FORCE),--force) $(LAUNCH)
 
-# The same pipeline on the quick preset: a couple of minutes, numbers that mean nothing.
+# the population grid on ten seeds (issue 42), its runs and cells of seeds 0-2 reused from
+# `make reproduce-population`; an interrupted run keeps every cell it evaluated
+reproduce-population-ten-seeds: $(STAMP)
+	$(VENV)/bin/dqn-btom-population --grid grids/population.yaml --seeds 0,1,2,3,4,5,6,7,8,9 --results results/population_ten_seeds $(if $(FORCE),--force) $(LAUNCH)
+
 # the paper grid on ten seeds (issue 42), its runs of seeds 0-2 reused from `make reproduce`
 reproduce-ten-seeds: $(STAMP)
 	$(VENV)/bin/dqn-btom-reproduce --grid grids/paper.yaml --seeds 0,1,2,3,4,5,6,7,8,9 --results results/ten_seeds $(if $(FORCE),--force) $(LAUNCH)
 
+# The same pipeline on the quick preset: a couple of minutes, numbers that mean nothing.
 reproduce-quick: $(STAMP)
 	$(VENV)/bin/dqn-btom-reproduce --grid grids/quick.yaml --results results-quick $(if $(FORCE),--force) $(LAUNCH)
 

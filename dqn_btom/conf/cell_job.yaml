@@ -12,6 +12,7 @@ cell:                         # one weather and seed (not `weather=`: that is th
   seed: 0
 threads: 1                    # torch threads
 force: false                  # evaluate even if this cell's record is up to date
+seeds: null                   # the grid's seed list where not its file's (dqn-btom-population --seeds)
 
 hydra:
   output_subdir: null

@@ -49,14 +49,19 @@ def describe() -> str:
     )
 
 
-def write_record(path: str | Path, record: dict[str, Any], started: float) -> dict[str, Any]:
+def stamped(record: dict[str, Any], started: float) -> dict[str, Any]:
     """``record`` with the wall time since ``started`` (``time.perf_counter``), the machine and the
-    time it finished, written as JSON to ``path`` (its folder made if missing); returned."""
-    record = {
+    time it finished."""
+    return {
         **record,
         "wall_time_s": time.perf_counter() - started,
         "machine": describe(),
         "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
+
+
+def write_record(path: str | Path, record: dict[str, Any], started: float) -> dict[str, Any]:
+    """:func:`stamped` ``record``, written as JSON to ``path`` (its folder made if missing); returned."""
+    record = stamped(record, started)
     runs.write_atomic(path, json.dumps(record, indent=1) + "\n")
     return record

@@ -252,16 +252,9 @@ def _reproduce(
     campaign.run_campaign(grid, root, campaign.Campaign(campaign.leads(), grid.safety_drives), force)
     print("\nTable 1 in moving traffic: the assistants with the lead drawn from the presets", flush=True)
     moving_traffic.evaluate(grid, root, force)
-    wall = time.perf_counter() - started
-    meta = {
-        "grid": asdict(grid),
-        "runs": str(root),
-        "commands": commands,
-        "wall_time_s": wall,
-        "force": force,
-        "machine": machine.describe(),
-        "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
-    }
+    record = {"grid": asdict(grid), "runs": str(root), "commands": commands, "force": force}
+    meta = machine.stamped(record, started)
+    wall = meta["wall_time_s"]
     summary = report.write(grid, root, results, meta, published)
     _update_readme(summary, results)
     print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min); Table 1, clear weather:")
@@ -301,22 +294,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         "--seeds", help="comma-separated seeds instead of the grid's (the runs of seeds it shares are reused)"
     )
     parser.add_argument("--report-only", action="store_true", help="only rewrite the results folder")
-    parser.add_argument(
-        "--published", default=str(verdict.PUBLISHED), help="the published results to compare with"
-    )
-    parser.add_argument(
-        "--publish",
-        action="store_true",
-        help="keep the results folder's claims as the published results of this CPU type, and stop",
-    )
+    verdict.add_arguments(parser)
     launch.add_arguments(parser)
     args = parser.parse_args(argv)
     if args.publish:
-        try:
-            path = verdict.publish_file(Path(args.results) / "summary.json", Path(args.published))
-        except ValueError as error:
-            parser.exit(2, f"dqn-btom-reproduce: error: {error}\n")
-        print(f"published the claims of {args.results}/summary.json as {path}")
+        verdict.publish_from(args, parser)
         return
     try:
         grid = Grid.load(args.grid)

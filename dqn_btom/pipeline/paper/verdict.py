@@ -1,13 +1,15 @@
 """A reproduction set against the published ones: for every quantity the report claims (a target's
 cell, :mod:`.claims`), whether this machine's 95% interval over seeds and the published one overlap, and
 one line for the lot, with the CPU of each side. The published results are the claims of a committed
-reproduction, one file per CPU type and set of seeds (``results/published/<cpu>-seeds-0-1-2.json``,
-written by ``dqn-btom-reproduce --publish``), so a user whose run misses a bar can tell their machine's
-draw from the package's fault.
+reproduction, one file per grid, CPU type and set of seeds
+(``results/published/<grid>-<cpu>-seeds-0-1-2.json``, written by ``dqn-btom-reproduce --publish`` or
+``dqn-btom-population --publish``), so a user whose run misses a bar can tell their machine's draw from
+the package's fault.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import re
 from collections.abc import Sequence
@@ -27,21 +29,21 @@ def cpu_type(machine: str) -> str:
     return re.sub(r"[^a-z0-9_]+", "-", " ".join(parts).lower()).strip("-") or "unknown"
 
 
-def published_name(machine: str, seeds: Sequence[int]) -> str:
-    """The file a reproduction is published as: its CPU type and its seeds (the three-seed and the
-    ten-seed grid of one CPU type are kept side by side)."""
-    return f"{cpu_type(machine)}-seeds-{'-'.join(map(str, seeds))}.json"
+def published_name(grid: str, machine: str, seeds: Sequence[int]) -> str:
+    """The file a reproduction is published as: its grid, CPU type and seeds (the three-seed and the
+    ten-seed runs of one grid and CPU type are kept side by side, and each grid's beside the other's)."""
+    return f"{grid}-{cpu_type(machine)}-seeds-{'-'.join(map(str, seeds))}.json"
 
 
 def publish(summary: dict[str, Any], folder: Path = PUBLISHED) -> Path:
     """Keep ``summary``'s claims as the published results of its CPU type and seeds; returns the file."""
     if not summary.get("claims"):
         raise ValueError("the summary has no claims to publish: write it with this version's report first")
-    if not summary.get("machine") or not _seeds(summary):
-        raise ValueError("the summary names no machine or no seeds: write it with this version's report")
+    if not summary.get("machine") or not _seeds(summary) or not _grid(summary):
+        raise ValueError("the summary names no machine, grid or seeds: write it with this version's report")
     record = {k: summary.get(k) for k in ("machine", "finished_at", "wall_time_s")}
     record |= {"grid": _grid(summary), "seeds": _seeds(summary), "claims": summary["claims"]}
-    path = folder / published_name(summary["machine"], _seeds(summary))
+    path = folder / published_name(_grid(summary), summary["machine"], _seeds(summary))
     runs.write_atomic(path, json.dumps(runs.finite(record), indent=1) + "\n")
     return path
 
@@ -153,3 +155,22 @@ def lines(summary: dict[str, Any], folder: Path | None) -> list[str]:
         where = f"no published results of grid {_grid(summary)} in {folder}/ to compare with"
         return [] if folder is None else [where]
     return [line(v, summary.get("machine")) for v in found]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--published`` and ``--publish``, as every grid's command takes them."""
+    parser.add_argument("--published", default=str(PUBLISHED), help="the published results to compare with")
+    parser.add_argument(
+        "--publish",
+        action="store_true",
+        help="keep the results folder's claims as the published results of this CPU type, and stop",
+    )
+
+
+def publish_from(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    """``--publish``: ``args.results``' claims published, the file named; or one line and exit 2."""
+    try:
+        path = publish_file(Path(args.results) / "summary.json", Path(args.published))
+    except ValueError as error:
+        parser.exit(2, f"{parser.prog}: error: {error}\n")
+    print(f"published the claims of {args.results}/summary.json as {path}")

@@ -76,3 +76,13 @@ def targets(summary: dict[str, Any]) -> list[dict[str, Any]]:
                 }
             )
     return out
+
+
+def claims(targets_: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The bars in the form a reproduction is compared on (:mod:`dqn_btom.pipeline.paper.verdict`): per
+    bar and weather, each seed's value and the interval over them."""
+    return [
+        {"target": r["target"], "cell": r["weather"], "per_seed": r["per_seed"], "point": r["value"],
+         "low": r["low"], "high": r["high"], "met": r["met"]}
+        for r in targets_
+    ]  # fmt: skip

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,9 @@ from dqn_btom.pipeline import launch, runs
 from dqn_btom.pipeline.population.cell import RUN, evaluate_cell
 from dqn_btom.pipeline.population.grid import PopulationGrid, load_checked
 
-_NOT_KEYED = ("jobs", "threads")  # how a cell runs, not what it computes
+# how a cell runs, not what it computes; of the seed list only whether the cell is its first (the one
+# whose drive with a change of driver is traced, cell.py) changes a cell
+_NOT_KEYED = ("jobs", "threads", "seeds")
 
 
 def record_path(runs_root: Path, grid_name: str, weather: str, seed: int) -> Path:
@@ -36,14 +39,24 @@ def cell_key(grid: PopulationGrid, runs_root: Path, weather: str, seed: int) -> 
     settings = {k: v for k, v in asdict(grid).items() if k not in _NOT_KEYED}
     best = (runs_root / grid.name).resolve() / "acca" / RUN.format(weather=weather, seed=seed)
     inputs = {"assistant_sha256": runs.file_digest(best / "checkpoints" / "best.pt")}
-    return runs.run_key({"grid": settings, "weather": weather, "seed": seed}, inputs)
+    traced = seed == grid.seeds[0]
+    return runs.run_key({"grid": settings, "weather": weather, "seed": seed, "traced": traced}, inputs)
 
 
 def run_cell(
-    grid_file: str, runs_root: Path, weather: str, seed: int, threads: int, force: bool
+    grid_file: str,
+    runs_root: Path,
+    weather: str,
+    seed: int,
+    threads: int,
+    force: bool,
+    seeds: Sequence[int] | None = None,
 ) -> dict[str, Any]:
-    """One cell's record: read if up to date, else evaluated and written (atomically)."""
+    """One cell's record: read if up to date, else evaluated and written (atomically); ``seeds``: the
+    grid's seed list, where it is not its file's (``dqn-btom-population --seeds``)."""
     grid, _ = load_checked(grid_file)
+    if seeds is not None:
+        grid = replace(grid, seeds=tuple(seeds))
     path = record_path(runs_root, grid.name, weather, seed)
     key = cell_key(grid, runs_root, weather, seed)
     if not force and path.is_file():
@@ -93,6 +106,7 @@ def main(cfg: DictConfig) -> None:
             int(cfg.cell.seed),
             int(cfg.threads),
             bool(cfg.force),
+            None if cfg.seeds is None else [int(s) for s in cfg.seeds],
         )
 
 

@@ -3,10 +3,11 @@ whole before anything runs, and the overrides of each of its runs."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from dqn_btom import presets
+from dqn_btom.dqn.trainer import SEED_LIMIT
 from dqn_btom.drivers.belief import BeliefConfig
 from dqn_btom.pipeline import config as builder
 from dqn_btom.pipeline.paper.grid import Grid, acc_dir, load_grid_file
@@ -51,6 +52,10 @@ class PopulationGrid:
         presets.require_finite(self, "population grid")
         if not self.seeds or not self.weathers or not self.fixed_steps:
             raise ValueError("population grid: seeds, weathers and fixed_steps must not be empty")
+        bad = [s for s in self.seeds if not (isinstance(s, int) and 0 <= s < SEED_LIMIT)]
+        if bad or len(set(self.seeds)) < len(self.seeds):
+            bound, seeds = SEED_LIMIT, list(self.seeds)
+            raise ValueError(f"population grid: seeds must be distinct integers in [0, {bound}), got {seeds}")
         for key in ("episodes", "eval_episodes", "change_after", "change_episodes", "jobs", "threads"):
             if key == "jobs" and self.jobs is None:
                 continue
@@ -73,7 +78,6 @@ class PopulationGrid:
         acc_grid = self.acc_grid
         if acc_grid is not None:
             missing = [w for w in self.weathers if w not in acc_grid.weathers]
-            missing += [str(s) for s in self.seeds if s not in acc_grid.seeds]
             if missing:
                 raise ValueError(
                     f"population grid: acc grid {self.acc} trains no ACC for {', '.join(missing)}"
@@ -81,8 +85,9 @@ class PopulationGrid:
 
     @property
     def acc_grid(self) -> Grid | None:
-        """The grid whose ACC stage trains the car's ACC; None for the classical ACC."""
-        return None if self.acc == "classical" else Grid.load(self.acc)
+        """The grid whose ACC stage trains the car's ACC, on this grid's seeds (each ACC run is keyed by
+        its own seed: what another seed list trained is reused); None for the classical ACC."""
+        return None if self.acc == "classical" else replace(Grid.load(self.acc), seeds=self.seeds)
 
     def acc_checkpoint(self, runs_root: Path, weather: str, seed: int | str) -> str:
         """The ``agent.acc_checkpoint`` of a run: the learned ACC of its weather and seed, or null."""

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from dqn_btom.pipeline.paper import verdict
+
 MAIN = ("oracle", "belief_greedy", "dqn_belief")
 NAMES = {
     "oracle": "oracle (knows the preferred gap)",
@@ -115,6 +117,8 @@ def page(summary: dict[str, Any]) -> str:
         "Written by `make reproduce-population` from `summary.json`; do not edit by hand. "
         f"Machine: {summary.get('machine', '?')}; wall time {wall:.1f} min.",
         "",
+        *(f"- {verdict.line(v, summary.get('machine'))}." for v in summary.get("verdict", [])),
+        *([""] if summary.get("verdict") else []),
         INTRO.format(acc=ACCS[summary.get("acc", "classical")]),
         "",
         "| weather | assistant | success | of the oracle | worst driver (of its oracle) | interventions / h "

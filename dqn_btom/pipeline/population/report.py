@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from dqn_btom.pipeline import runs
+from dqn_btom.pipeline.paper import verdict
 from dqn_btom.pipeline.population import bars
 
 PAPER_RESULTS = Path("results/summary.json")  # the paper grid's per-driver assistants, where it exists
@@ -157,11 +158,17 @@ def _paper_grid(per_driver: dict[str, Any], acc: str) -> list[dict[str, Any]]:
     return out
 
 
-def write(meta: dict[str, Any], cells: Sequence[dict[str, Any]], results: Path) -> dict[str, Any]:
+def write(
+    meta: dict[str, Any], cells: Sequence[dict[str, Any]], results: Path, published: Path | None = None
+) -> dict[str, Any]:
+    """``summary.json``, the page and the figures; the bars set against every run of this grid
+    published in ``published`` (none: no verdict)."""
     results.mkdir(parents=True, exist_ok=True)
     meta = runs.portable(meta)  # paths relative to the working directory: the commands rerun from a clone
     summary = {**meta, **summarise(cells, acc_of(meta))}
     summary["targets"] = bars.targets(summary)
+    summary["claims"] = bars.claims(summary["targets"])
+    summary["verdict"] = verdict.verdicts(summary, published)
     summary["held_out"] = {c["weather"]: c["drivers"] for c in cells if c["seed"] == cells[0]["seed"]}
     runs.write_atomic(results / "summary.json", json.dumps(runs.finite(summary), indent=2))
     from dqn_btom.pipeline.population import figures, page

@@ -26,8 +26,8 @@ from typing import Any
 
 from dqn_btom.pipeline import cli, launch, machine, runs
 from dqn_btom.pipeline.cli import one_line
-from dqn_btom.pipeline.paper import reproduce
-from dqn_btom.pipeline.paper.grid import acc_dir
+from dqn_btom.pipeline.paper import reproduce, verdict
+from dqn_btom.pipeline.paper.grid import acc_dir, seeds_of
 from dqn_btom.pipeline.population import cell_job
 from dqn_btom.pipeline.population.cell import RUN
 from dqn_btom.pipeline.population.grid import PopulationGrid, load_checked
@@ -91,6 +91,7 @@ def cell_command(
         f"cell.seed={','.join(str(s) for s in grid.seeds)}",
         f"threads={grid.threads}",
         f"force={str(force).lower()}",
+        f"seeds=[{','.join(str(s) for s in grid.seeds)}]",  # a list, not swept: the seeds of this run
         *how.overrides(),
         f"hydra.sweep.dir={root / 'cells'}",
     ]
@@ -104,16 +105,25 @@ def reproduce_population(
     force: bool,
     how: launch.Launch | None = None,
     grid_file: str = "grids/population.yaml",
+    published: Path | None = None,
 ) -> dict[str, Any]:
-    """Train what is not trained yet, evaluate every cell, write ``results``; one grid per runs folder."""
+    """Train what is not trained yet, evaluate every cell, write ``results`` with the verdict against
+    the runs of this grid in ``published``; one grid per runs folder."""
     root = (runs_root / grid.name).resolve()
     how = how or default_launch(grid)
     with launch.exclusive(root, "dqn-btom-population"):
-        return _reproduce(replace(grid, jobs=how.jobs), grid_file, runs_root, results, force, how)
+        grid = replace(grid, jobs=how.jobs)
+        return _reproduce(grid, grid_file, runs_root, results, force, how, published)
 
 
 def _reproduce(
-    grid: PopulationGrid, grid_file: str, runs_root: Path, results: Path, force: bool, how: launch.Launch
+    grid: PopulationGrid,
+    grid_file: str,
+    runs_root: Path,
+    results: Path,
+    force: bool,
+    how: launch.Launch,
+    published: Path | None,
 ) -> dict[str, Any]:
     from dqn_btom.pipeline.population import report
 
@@ -138,41 +148,55 @@ def _reproduce(
     print("\n".join(f"$ {command}" for command in commands[-len(sweeps) :]), flush=True)
     assistants = [root / "acca" / RUN.format(weather=w, seed=s) for w in grid.weathers for s in grid.seeds]
     launch.watched(assistants, launch.run_sweeps_side_by_side, sweeps, progress)
+    results_cells = _evaluate_cells(grid, grid_file, runs_root, force, how, commands)
+    meta = machine.stamped({"grid": asdict(grid), "runs": str(root), "commands": commands}, started)
+    wall = meta["wall_time_s"]
+    runs.write_atomic(cells_path(root, grid.seeds), json.dumps({"meta": meta, "cells": results_cells}))
+    summary = report.write(meta, results_cells, results, published)
+    print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min)", flush=True)
+    print("\n".join(report.headline(summary)), flush=True)
+    for text in verdict.lines(summary, published):
+        print(text, flush=True)
+    return summary
+
+
+def _evaluate_cells(
+    grid: PopulationGrid,
+    grid_file: str,
+    runs_root: Path,
+    force: bool,
+    how: launch.Launch,
+    commands: list[str],
+) -> list[dict[str, Any]]:
+    """Every weather and seed's cell through the cell jobs (the command added to ``commands``), reusing
+    those up to date; their records, in the grid's order."""
     cells = [(w, s) for w in grid.weathers for s in grid.seeds]
     print(f"\nevaluating {len(cells)} assistants on the held-out drivers, with the baselines", flush=True)
     args = cell_command(grid_file, grid, runs_root, force, how)
     commands.append(f"python -m {CELL_JOB} " + shlex.join(args))
     print(f"$ {commands[-1]}", flush=True)
     done = iter(range(1, len(cells) + 1))
-    started_cells = time.perf_counter()
+    started = time.perf_counter()
 
     def cell_ended(line: str) -> str:
         k = next(done)
-        elapsed = time.perf_counter() - started_cells
+        elapsed = time.perf_counter() - started
         left = elapsed * (len(cells) - k) / k
         return f"[{k}/{len(cells)} cells, {elapsed / 60:.1f} min elapsed, about {left / 60:.1f} min left]"
 
     records = [cell_job.record_path(runs_root, grid.name, w, s) for w, s in cells]
     jobs = [p.parent for p in records]
     launch.watched(jobs, launch.run_sweep, args, cell_ended, CELL_JOB, _is_cell_end, marker="cell.json")
-    results_cells = [json.loads(p.read_text())["cell"] for p in records]
-    wall = time.perf_counter() - started
-    meta = {
-        "grid": asdict(grid),
-        "runs": str(root),
-        "commands": commands,
-        "wall_time_s": wall,
-        "machine": machine.describe(),
-        "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
-    }
-    runs.write_atomic(root / "cells.json", json.dumps({"meta": meta, "cells": results_cells}))
-    summary = report.write(meta, results_cells, results)
-    print(f"\nresults in {results}/ (wall time {wall / 60:.1f} min)", flush=True)
-    print("\n".join(report.headline(summary)), flush=True)
-    return summary
+    return [json.loads(p.read_text())["cell"] for p in records]
 
 
 CELL_JOB = "dqn_btom.pipeline.population.cell_job"
+
+
+def cells_path(root: Path, seeds: Sequence[int]) -> Path:
+    """The record of the evaluated cells of these seeds, which ``--report-only`` rewrites the results from:
+    a run with other seeds (``--seeds``) keeps its own beside it; the cells themselves are shared."""
+    return root / f"cells-seeds-{'-'.join(map(str, seeds))}.json"
 
 
 def _is_cell_end(line: str) -> bool:
@@ -189,27 +213,39 @@ def main(argv: Sequence[str] | None = None) -> None:
         action="store_true",
         help="retrain every assistant (the ACCs are the acc grid's: its own --force retrains them)",
     )
+    parser.add_argument(
+        "--seeds",
+        help="comma-separated seeds instead of the grid's (the runs and cells of seeds it shares are reused)",
+    )
     parser.add_argument("--report-only", action="store_true", help="rewrite the results from the last cells")
+    verdict.add_arguments(parser)
     launch.add_arguments(parser)
     args = parser.parse_args(argv)
+    if args.publish:
+        verdict.publish_from(args, parser)
+        return
     try:
         grid, _ = load_checked(args.grid)
+        if args.seeds is not None:
+            grid = replace(grid, seeds=seeds_of(args.seeds))
         how = launch.from_arguments(args, grid.threads, grid.jobs)
+        verdict.load_published(published := Path(args.published))
     except (ValueError, TypeError) as error:
         parser.exit(2, f"dqn-btom-population: error: {one_line(error)}\n")
     if args.report_only:
         from dqn_btom.pipeline.population import report
 
-        cells = Path(args.runs) / grid.name / "cells.json"
+        cells = cells_path(Path(args.runs) / grid.name, grid.seeds)
         if not cells.is_file():
             parser.exit(
                 2, f"dqn-btom-population: error: {cells} not found: run without --report-only first\n"
             )
         saved = json.loads(cells.read_text())
-        report.write(saved["meta"], saved["cells"], Path(args.results))
+        summary = report.write(saved["meta"], saved["cells"], Path(args.results), published)
+        print("\n".join(verdict.lines(summary, published)), flush=True)
         return
     try:
-        reproduce_population(grid, Path(args.runs), Path(args.results), args.force, how, args.grid)
+        reproduce_population(grid, Path(args.runs), Path(args.results), args.force, how, args.grid, published)
     except launch.GridBusyError as error:
         parser.exit(2, f"dqn-btom-population: error: {error}\n")
     except launch.SweepFailedError as error:

@@ -159,7 +159,7 @@ def test_publish_keeps_a_summarys_claims_for_its_cpu_type_and_a_missing_one_is_o
     grid = {"name": "paper", "seeds": [0, 1, 2]}
     (results / "summary.json").write_text(json.dumps({"machine": machine, "grid": grid, "claims": [claim]}))
     main(args)
-    name = "amd-epyc-x86_64-avx2-seeds-0-1-2.json"
+    name = "paper-amd-epyc-x86_64-avx2-seeds-0-1-2.json"
     assert "as " + str(published / name) in capsys.readouterr().out
     assert json.loads((published / name).read_text())["claims"] == [claim]
 

@@ -58,12 +58,13 @@ def test_a_published_run_compared_with_itself_says_so():
 
 def test_publish_keeps_the_claims_per_cpu_type_and_every_published_file_is_compared(tmp_path):
     path = publish(summary(claim("a", 0.8, 0.9)), tmp_path / "published")
-    assert path.name == "amd-epyc-x86_64-avx2-seeds-0-1-2.json"
+    assert path.name == "paper-amd-epyc-x86_64-avx2-seeds-0-1-2.json"
     assert json.loads(path.read_text())["claims"][0]["cell"] == "a"
     publish(summary(claim("a", 0.1, 0.2), machine="Intel Xeon, x86_64, AVX-512, 2 cores, Python 3.11.7"),
             tmp_path / "published")  # fmt: skip
     ten = publish(summary(claim("a", 0.7, 0.75), seeds=range(10)), tmp_path / "published")
-    assert ten.name == "amd-epyc-x86_64-avx2-seeds-0-1-2-3-4-5-6-7-8-9.json" and path.is_file()  # beside it
+    assert ten.name == "paper-amd-epyc-x86_64-avx2-seeds-0-1-2-3-4-5-6-7-8-9.json"
+    assert path.is_file()  # beside it
     found = verdicts(summary(claim("a", 0.85, 0.95), at="later"), tmp_path / "published")
     assert [(v["published"].split(",")[0], len(v["published_seeds"]), v["agree"]) for v in found] == [
         ("AMD EPYC", 10, 0),

@@ -57,3 +57,17 @@ def test_the_cells_key_ignores_how_it_runs_but_not_what_it_evaluates(tmp_path):
     key = cell_job.cell_key(grid, tmp_path, "wet_sunset", 1)
     assert cell_job.cell_key(replace(grid, jobs=7, threads=3), tmp_path, "wet_sunset", 1) == key
     assert cell_job.cell_key(replace(grid, eval_episodes=3), tmp_path, "wet_sunset", 1) != key
+
+
+def test_a_cells_key_holds_across_seed_lists_unless_it_becomes_the_traced_first_seed(tmp_path):
+    from dataclasses import replace
+
+    from dqn_btom.pipeline.population.grid import load_checked
+
+    _assistant(tmp_path, b"weights")
+    grid, _ = load_checked(GRID)
+    key = cell_job.cell_key(grid, tmp_path, "wet_sunset", 1)
+    more = replace(grid, seeds=(*grid.seeds, 7, 8))  # --seeds: the cells it shares are reused
+    assert cell_job.cell_key(more, tmp_path, "wet_sunset", 1) == key
+    first = replace(grid, seeds=(1, 7))  # seed 1 first: its cell now drives the trace
+    assert cell_job.cell_key(first, tmp_path, "wet_sunset", 1) != key

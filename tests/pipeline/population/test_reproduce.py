@@ -194,13 +194,51 @@ def test_an_acc_grid_that_is_not_there_fails_in_one_line(acc, message):
         PopulationGrid(acc=acc)
 
 
-def test_an_acc_grid_without_the_weather_or_seed_fails_in_one_line(tmp_path):
+def test_an_acc_grid_without_the_weather_fails_in_one_line_and_trains_the_populations_seeds(tmp_path):
     paper = tmp_path / "paper.yaml"
     paper.write_text(
         "name: p\nexperiment: paper\nseeds: [0]\nweathers: [clear_noon]\ndrivers: [aggressive]\n"
     )
-    with pytest.raises(ValueError, match="trains no ACC for wet_sunset, 1, 2"):
+    with pytest.raises(ValueError, match="trains no ACC for wet_sunset$"):
         PopulationGrid(acc=str(paper))
+    # its ACC stage trains the seeds the population needs, not the ones its own file lists
+    assert PopulationGrid(acc=str(paper), weathers=("clear_noon",), seeds=(4, 5)).acc_grid.seeds == (4, 5)
+
+
+def test_seeds_from_the_command_line_train_evaluate_and_record_those_seeds(tmp_path):
+    from dataclasses import replace
+
+    from dqn_btom.pipeline import launch
+
+    grid = replace(PopulationGrid.load("grids/population.yaml"), seeds=(0, 3))
+    runs_root = tmp_path / "runs"
+    assert all("seed=0,3" in sweep for sweep in reproduce.train_commands(grid, runs_root, force=False))
+    assert "seed=0,3" in reproduce.acc_command(grid, runs_root)  # the ACCs of seed 3 too
+    cells = reproduce.cell_command("grids/population.yaml", grid, runs_root, False, launch.plan("local", 1))
+    assert "cell.seed=0,3" in cells and "seeds=[0,3]" in cells  # the list whose first seed is traced
+    three = reproduce.cells_path(runs_root, (0, 1, 2))
+    assert reproduce.cells_path(runs_root, (0, 3)) != three  # each seed list's record beside the other's
+
+
+@pytest.mark.parametrize(
+    ("seeds", "message"),
+    [("0,x", "comma-separated integers"), ("1,1", "distinct integers"), ("-1", "distinct integers")],
+)
+def test_bad_seeds_fail_in_one_line_before_any_folder_exists(tmp_path, capsys, seeds, message):
+    args = ["--seeds", seeds, "--runs", str(tmp_path / "runs"), "--results", str(tmp_path / "out")]
+    with pytest.raises(SystemExit) as exit_:
+        reproduce.main(args)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "out").exists()
+
+
+def test_report_only_for_seeds_never_evaluated_names_their_record(tmp_path, capsys):
+    args = ["--seeds", "0,3", "--runs", str(tmp_path / "runs"), "--report-only"]
+    with pytest.raises(SystemExit) as exit_:
+        reproduce.main(args)
+    assert exit_.value.code == 2 and "cells-seeds-0-3.json not found" in capsys.readouterr().err
 
 
 def test_drives_side_by_side_on_a_learned_acc_are_the_drives_one_after_another_in_batched_rounds(tmp_path):
@@ -270,3 +308,49 @@ def test_the_keys_no_override_may_set_are_exactly_those_the_grid_sets_itself():
     grid = PopulationGrid(acc="classical")
     own = {o.split("=", 1)[0] for o in grid.run_overrides("clear_noon", 0)}
     assert own == set(GRID_SET)  # a key run_overrides gains must be refused in overrides too
+
+
+# ------------------------------------------------------------------------------ the verdict
+def _written(tmp_path, monkeypatch, dqn_success: float, published, at: str):
+    from dqn_btom.pipeline.population import figures
+
+    monkeypatch.setattr(figures, "success_against_gap", lambda *a: None)  # the bars, not the figures
+    monkeypatch.setattr(figures, "change_trace", lambda *a: None)
+    monkeypatch.setattr(report, "PAPER_RESULTS", tmp_path / "no-paper-grid.json")
+    machine = "AMD EPYC, x86_64, AVX2, 2 cores, Python 3.11.7"
+    meta = {"grid": {"name": "population", "seeds": [0, 1, 2]}, "machine": machine, "finished_at": at}
+    cells = [cell(s, dqn_success + 0.01 * s) for s in range(3)]
+    return report.write(meta, cells, tmp_path / f"results-{at}", published)
+
+
+def test_a_population_run_is_set_against_the_published_runs_of_its_own_grid_only(tmp_path, monkeypatch):
+    from dqn_btom.pipeline.paper import verdict
+
+    published = tmp_path / "published"
+    ours = _written(tmp_path, monkeypatch, 0.78, None, "first")
+    assert {c["cell"] for c in ours["claims"]} == {"clear_noon"} and len(ours["claims"]) == len(bars.BARS)
+    path = verdict.publish(ours, published)
+    assert path.name == "population-amd-epyc-x86_64-avx2-seeds-0-1-2.json"
+    paper = {**ours, "grid": {"name": "paper", "seeds": [0, 1, 2]}}
+    verdict.publish(paper, published)  # another grid's file beside it: not compared
+    same = _written(tmp_path, monkeypatch, 0.78, published, "second")
+    (found,) = same["verdict"]
+    assert found["agree"] == found["of"] == len(bars.BARS) and not found["this_run"]
+    worse = _written(tmp_path, monkeypatch, 0.40, published, "third")  # the DQN's bars move apart
+    assert worse["verdict"][0]["agree"] < len(bars.BARS)
+    text = (tmp_path / "results-third" / "README.md").read_text()
+    assert f"agrees with the published results on {worse['verdict'][0]['agree']} of" in text
+
+
+def test_population_publish_writes_the_bars_and_a_bad_published_file_stops_before_any_work(tmp_path, capsys):
+    results, published = tmp_path / "results", tmp_path / "published"
+    with pytest.raises(SystemExit) as exit_:
+        reproduce.main(["--results", str(results), "--published", str(published), "--publish"])
+    assert exit_.value.code == 2 and "summary.json is missing" in capsys.readouterr().err
+    published.mkdir()
+    (published / "population-x.json").write_text("{not json")
+    with pytest.raises(SystemExit) as exit_:
+        reproduce.main(["--runs", str(tmp_path / "runs"), "--published", str(published)])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and "are not JSON" in err and "\n" not in err
+    assert not (tmp_path / "runs").exists()
