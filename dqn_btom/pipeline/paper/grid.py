@@ -37,10 +37,7 @@ class Grid:
         for key in ("seeds", "weathers", "drivers"):
             if not getattr(self, key):
                 raise ValueError(f"grid.{key} must not be empty")
-        bad = [s for s in self.seeds if not (isinstance(s, int) and 0 <= s < SEED_LIMIT)]
-        if bad or len(set(self.seeds)) < len(self.seeds):
-            seeds = list(self.seeds)
-            raise ValueError(f"grid.seeds must be distinct integers in [0, {SEED_LIMIT}), got {seeds}")
+        check_seeds(self.seeds, "grid.seeds")
         if (self.jobs is not None and self.jobs < 1) or self.threads < 1:
             raise ValueError("grid.jobs and grid.threads must be >= 1")
         if self.safety_drives < len(self.seeds):
@@ -63,6 +60,14 @@ def load_grid_file(cls: type[T], path: str | Path, example: str, label: str) -> 
         return presets.build(cls, data, label)
     except (ValueError, TypeError) as error:
         raise type(error)(f"grid file {path}: {error}") from None
+
+
+def check_seeds(seeds: tuple[int, ...], label: str) -> None:
+    """ValueError in one line unless ``seeds`` are distinct integers a run accepts (``label``: what they
+    are, for the message)."""
+    bad = [s for s in seeds if not (isinstance(s, int) and 0 <= s < SEED_LIMIT)]
+    if bad or len(set(seeds)) < len(seeds):
+        raise ValueError(f"{label} must be distinct integers in [0, {SEED_LIMIT}), got {list(seeds)}")
 
 
 def seeds_of(text: str) -> tuple[int, ...]:

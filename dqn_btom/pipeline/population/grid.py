@@ -7,10 +7,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from dqn_btom import presets
-from dqn_btom.dqn.trainer import SEED_LIMIT
 from dqn_btom.drivers.belief import BeliefConfig
 from dqn_btom.pipeline import config as builder
-from dqn_btom.pipeline.paper.grid import Grid, acc_dir, load_grid_file
+from dqn_btom.pipeline.paper.grid import Grid, acc_dir, check_seeds, load_grid_file
 
 # the keys every run's overrides set from the grid's own (``run_overrides``): no override may set them
 GRID_SET = {
@@ -52,10 +51,7 @@ class PopulationGrid:
         presets.require_finite(self, "population grid")
         if not self.seeds or not self.weathers or not self.fixed_steps:
             raise ValueError("population grid: seeds, weathers and fixed_steps must not be empty")
-        bad = [s for s in self.seeds if not (isinstance(s, int) and 0 <= s < SEED_LIMIT)]
-        if bad or len(set(self.seeds)) < len(self.seeds):
-            bound, seeds = SEED_LIMIT, list(self.seeds)
-            raise ValueError(f"population grid: seeds must be distinct integers in [0, {bound}), got {seeds}")
+        check_seeds(self.seeds, "population grid: seeds")
         for key in ("episodes", "eval_episodes", "change_after", "change_episodes", "jobs", "threads"):
             if key == "jobs" and self.jobs is None:
                 continue
