@@ -29,13 +29,17 @@ class ACCReward:
     """Weights of eq. (3)'s named terms, plus our gap-tracking term and an overall scale.
 
     r = scale * (collision * r_coll + green * r_green + yellow * r_yellow + red * r_red + speed * v^2
-    + alive + gap_tracking * (gap_error_cap - min(|tau - tau_set|, gap_error_cap)) - comfort * |a|),
+    + alive + gap_tracking * (gap_error_cap - min(|tau - tau_set|, gap_error_cap)) - comfort * |a|
+    - steady * [a != 0]),
     r_coll = -1 on collision, r_green = r_yellow = +1 and r_red = -1 while the lead is in that zone.
     ``gap_tracking = 0`` gives eq. (3) as printed. The tracking term is a bonus that falls off linearly
     with the gap error, never a penalty: a penalty per step would make ending the episode by a collision
     pay. ``comfort`` (per m/s² of the acceleration the decision held; 0 in the paper) prices every change
     of speed, so that an ACC whose reading of a far lead is noisy holds its speed rather than chase the
-    noise (docs/notebook/learned_acc.md, "The conservative driver in the wet").
+    noise (docs/notebook/learned_acc.md, "The conservative driver in the wet"). ``steady`` (0 in the
+    paper) prices a decision that changes speed at all, by the same amount however hard: it makes holding
+    pay against a noisy reading as ``comfort`` does, without making a large correction dearer than a small
+    one (docs/notebook/learned_acc.md, "A price on changing speed at all").
     """
 
     collision: float = 200.0
@@ -47,6 +51,7 @@ class ACCReward:
     gap_tracking: float = 0.0
     gap_error_cap: float = 2.0
     comfort: float = 0.0
+    steady: float = 0.0
     scale: float = 1.0
 
     def __post_init__(self) -> None:
@@ -72,6 +77,7 @@ class ACCReward:
         another set gap recomputes."""
         zone, collided, speed = np.asarray(zone), np.asarray(collided, bool), np.asarray(speed, np.float64)
         gap_error = np.minimum(np.abs(np.asarray(gap, np.float64) - set_gap), self.gap_error_cap)
+        accel = np.asarray(accel, np.float64) + np.zeros(np.shape(gap_error))
         raw = {
             "collision": np.where(collided, -self.collision, 0.0),
             "green": np.where(zone == Zone.GREEN, self.green, 0.0),
@@ -80,7 +86,8 @@ class ACCReward:
             "speed": self.speed * speed * speed,
             "alive": np.full(np.shape(gap_error), self.alive),
             "gap_tracking": self.gap_tracking * (self.gap_error_cap - gap_error),
-            "comfort": -self.comfort * np.abs(np.asarray(accel, np.float64)) + np.zeros(np.shape(gap_error)),
+            "comfort": -self.comfort * np.abs(accel),
+            "steady": np.where(accel != 0.0, -self.steady, 0.0),
         }
         return {name: self.scale * value for name, value in raw.items()}
 

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from dqn_btom.dqn.precision import cpu_flags, native_bfloat16
-from dqn_btom.pipeline import runs
+from dqn_btom.pipeline import fingerprint, runs
 
 
 def cpu_model() -> str:
@@ -49,13 +49,21 @@ def describe() -> str:
     )
 
 
+def trained_on() -> dict[str, Any]:
+    """What a run records of the machine that trains it (its ``config.yaml``'s ``trained_on``)."""
+    return {"machine": describe(), "cpu": fingerprint.cpu_id(), "numerics": fingerprint.numerics()}
+
+
 def stamped(record: dict[str, Any], started: float) -> dict[str, Any]:
-    """``record`` with the wall time since ``started`` (``time.perf_counter``), the machine and the
-    time it finished."""
+    """``record`` with the wall time since ``started`` (``time.perf_counter``), the machine, its CPU's
+    family and model and its numerics' hashes (:mod:`dqn_btom.pipeline.fingerprint`: the machine line
+    alone does not tell whether a seed gives the same runs), and the time it finished."""
     return {
         **record,
         "wall_time_s": time.perf_counter() - started,
         "machine": describe(),
+        "cpu": fingerprint.cpu_id(),
+        "numerics": fingerprint.numerics(),
         "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
 

@@ -24,7 +24,7 @@ from torch.utils.tensorboard import SummaryWriter
 
 from dqn_btom.dqn import DQNAgent, Trainer, checkpoint
 from dqn_btom.pipeline import config as builder
-from dqn_btom.pipeline import launch, perception, runs
+from dqn_btom.pipeline import fingerprint, launch, machine, perception, runs
 from dqn_btom.pipeline.cli import config_dirs, one_line, task_overrides, validate, with_config_dirs
 from dqn_btom.pipeline.evaluate import SEEDS, Policy, evaluate_policy
 from dqn_btom.pipeline.progress import FINISHED
@@ -51,7 +51,8 @@ def _choices() -> dict[str, str]:
 def _save_config(resolved: dict[str, Any], key: str, inputs: dict[str, str], run_dir: Path) -> None:
     overrides = list(HydraConfig.get().overrides.task)
     choices = {k: v for k, v in _choices().items() if k in _GROUPS}
-    record = {"key": key, "inputs": inputs, "overrides": overrides, "choices": choices, "config": resolved}
+    record = {"key": key, "inputs": inputs, "overrides": overrides, "choices": choices, "config": resolved,
+              "trained_on": machine.trained_on()}  # fmt: skip
     runs.write_atomic(run_dir / "config.yaml", yaml.safe_dump(record, sort_keys=False))
 
 
@@ -96,6 +97,9 @@ def _train(cfg: DictConfig) -> dict[str, Any]:
     state = runs.state_of(run_dir, key)
     if cfg.reuse and state is runs.RunState.FINISHED:
         print(f"run {_label(run_dir)} reused", flush=True)  # finished with this config
+        note = fingerprint.elsewhere(yaml.safe_load((run_dir / "config.yaml").read_text()))
+        if note:
+            print(note, flush=True)
         return json.loads((run_dir / "metrics.json").read_text())
     resume = cfg.resume or (cfg.reuse and state is runs.RunState.PARTIAL)
     if not resume:

@@ -10,7 +10,10 @@ from dqn_btom.envs import ACCEnv
 from dqn_btom.envs.acc import BRAKE_LIGHT_TARGET
 from dqn_btom.world import Zone
 
-TRACKING = {"reward": {"gap_tracking": 60.0, "comfort": 5.0, "scale": 0.01}, "initial_gap_range": [0.6, 8.0]}
+TRACKING = {
+    "reward": {"gap_tracking": 60.0, "comfort": 5.0, "steady": 2.0, "scale": 0.01},
+    "initial_gap_range": [0.6, 8.0],
+}
 
 
 def random_steps(env: ACCEnv, steps: int, seed: int = 0) -> list[tuple[float, dict]]:
@@ -34,6 +37,9 @@ def test_reward_for_goal_is_the_step_reward_for_any_set_gap():
     np.testing.assert_allclose(  # the acceleration each decision held, which the comfort term prices
         -0.05 * np.abs(achieved[:, 3]), [info["reward_terms"]["comfort"] for _, info in steps], rtol=1e-6
     )
+    held = achieved[:, 3] != 0  # and the steady term prices any change of speed the same
+    assert held.any() and not held.all()
+    np.testing.assert_allclose(-0.02 * held, [info["reward_terms"]["steady"] for _, info in steps], rtol=1e-6)
     own = env.reward_for_goal(achieved, np.array([info["set_gap"] for _, info in steps]))
     np.testing.assert_allclose(own, [r for r, _ in steps], rtol=1e-5, atol=1e-6)
     # under another set gap only the tracking term moves, by exactly its weight times the change in error

@@ -24,6 +24,7 @@ ACC_WEIGHTS = st.builds(
     gap_tracking=WEIGHT,
     gap_error_cap=st.floats(0.1, 5.0),
     comfort=WEIGHT,
+    steady=WEIGHT,
     scale=st.floats(0.01, 3.0),
 )
 
@@ -36,7 +37,7 @@ ACC_WEIGHTS = st.builds(
     speed=st.floats(0.0, 40.0),
     gap=st.floats(0.0, 30.0),
     set_gap=st.floats(0.5, 8.0),
-    accel=st.floats(-3.5, 2.0),
+    accel=st.one_of(st.just(0.0), st.floats(-3.5, 2.0)),
 )
 def test_each_eq3_term_is_its_weight_in_its_own_situation_and_zero_elsewhere(
     r, zone, collided, speed, gap, set_gap, accel
@@ -55,7 +56,9 @@ def test_each_eq3_term_is_its_weight_in_its_own_situation_and_zero_elsewhere(
     bonus = s * r.gap_tracking * max(r.gap_error_cap - error, 0.0)  # linear fall-off, never negative
     assert terms["gap_tracking"] == pytest.approx(bonus, abs=1e-9)
     assert terms["comfort"] == pytest.approx(-s * r.comfort * abs(accel))  # braking costs as accelerating
-    assert set(terms) == {"collision", "green", "yellow", "red", "speed", "alive", "gap_tracking", "comfort"}
+    assert terms["steady"] == pytest.approx(-s * r.steady if accel != 0 else 0.0)  # however hard
+    names = {"collision", "green", "yellow", "red", "speed", "alive", "gap_tracking", "comfort", "steady"}
+    assert set(terms) == names
 
 
 @settings(max_examples=50, deadline=None)

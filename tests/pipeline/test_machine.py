@@ -28,3 +28,6 @@ def test_a_record_is_written_with_its_wall_time_machine_and_finish_into_a_new_fo
     record = write_record(path, {"chosen": 11.0}, started)
     assert json.loads(path.read_text()) == record and record["chosen"] == 11.0
     assert record["wall_time_s"] >= 2.0 and record["machine"] == describe() and record["finished_at"]
+    from dqn_btom.pipeline.fingerprint import cpu_id, numerics
+
+    assert record["cpu"] == cpu_id() and record["numerics"] == numerics()

@@ -126,6 +126,36 @@ def test_reuse_keeps_a_finished_run_and_retrains_when_the_config_changed(tmp_pat
     changed = run(tmp_path, *args, "threads=1", "seed=1")
     assert "reused" not in changed.stdout and metrics.read_text() != first
     assert len(scalars(run_dir, "charts/episodic_return")) == episodes  # the old curves were cleared
+    assert "other numerics" not in again.stdout  # trained on this machine
+
+
+def test_a_run_reused_from_a_machine_with_other_numerics_says_so_and_is_kept(tmp_path):
+    from dqn_btom.pipeline.machine import trained_on
+
+    run_dir = tmp_path / "run"
+    args = [
+        "agent=acc",
+        "experiment=quick",
+        "progress=false",
+        "reuse=true",
+        "threads=1",
+        f"hydra.run.dir={run_dir}",
+    ]
+    run(tmp_path, *args)
+    saved = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert saved["trained_on"] == trained_on()
+    saved["trained_on"] = {
+        "machine": "Other CPU, x86_64, AVX2",
+        "cpu": "family 25",
+        "numerics": {"render": "0"},
+    }
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(saved, sort_keys=False))
+    metrics = (run_dir / "metrics.json").read_text()
+    again = run(tmp_path, *args)
+    lines = again.stdout.splitlines()
+    reused = next(k for k, line in enumerate(lines) if line.endswith(" reused"))
+    assert "trained on other numerics (Other CPU, x86_64, AVX2; family 25)" in lines[reused + 1]
+    assert (run_dir / "metrics.json").read_text() == metrics  # told, not retrained
 
 
 @pytest.mark.parametrize(

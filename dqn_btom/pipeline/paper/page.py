@@ -84,13 +84,23 @@ def _measured(summary: dict[str, Any], detail: str) -> str:
     return _value(summary.get("targets", {}).get(detail))
 
 
+def _numerics(summary: dict[str, Any]) -> str:
+    """The CPU's family and its numerics' hashes, where the summary has them: the same seed gives the
+    same runs only on machines whose hashes agree (dqn_btom/pipeline/fingerprint.py)."""
+    numerics = summary.get("numerics")
+    if not numerics:
+        return ""
+    hashes = " / ".join(f"{k} `{v}`" for k, v in numerics.items())
+    return f" ({summary.get('cpu', 'CPU unknown')}; numerics {hashes})"
+
+
 def headline(summary: dict[str, Any]) -> list[str]:
     """Where and how long it ran, how it compares with the published results, and every target with
     its verdict and measured values."""
     wall, machine = summary.get("wall_time_s"), summary.get("machine", "—")
     lines = [
         f"- Grid: `{summary.get('grid', {}).get('name', '—')}`; runs in `{summary.get('runs', '—')}`.",
-        f"- Machine: {machine}; finished {summary.get('finished_at', '—')}.",
+        f"- Machine: {machine}{_numerics(summary)}; finished {summary.get('finished_at', '—')}.",
         _wall_line(wall, bool(summary.get("force"))),
         *(f"- {verdict.line(v, machine)}." for v in summary.get("verdict", [])),
         "",

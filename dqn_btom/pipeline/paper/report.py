@@ -37,6 +37,9 @@ from dqn_btom.pipeline.paper.grid import Grid, acc_dir, acca_dir, accs, baseline
 
 TABLE1_FIELDS = ("success_rate", "mean_gap_success", "fail_rate", "mean_gap_failure", "gap_difference")
 
+# what a summary records of the run that measured it: --report-only keeps them from the last one
+MEASURED_ON = ("commands", "wall_time_s", "force", "machine", "cpu", "numerics", "finished_at")
+
 
 def _read_json(path: Path) -> dict[str, Any]:
     if not path.is_file():
@@ -285,7 +288,7 @@ def write(
     if "wall_time_s" not in meta and previous.is_file():  # --report-only keeps the measured wall time
         old = json.loads(previous.read_text())
         meta = {
-            **{k: old[k] for k in ("commands", "wall_time_s", "force", "machine", "finished_at") if k in old},
+            **{k: old[k] for k in MEASURED_ON if k in old},
             **meta,
         }
     figures.figure4(grid, root, results / "figure4.png")

@@ -41,7 +41,7 @@ def publish(summary: dict[str, Any], folder: Path = PUBLISHED) -> Path:
         raise ValueError("the summary has no claims to publish: write it with this version's report first")
     if not summary.get("machine") or not _seeds(summary) or not _grid(summary):
         raise ValueError("the summary names no machine, grid or seeds: write it with this version's report")
-    record = {k: summary.get(k) for k in ("machine", "finished_at", "wall_time_s")}
+    record = {k: summary.get(k) for k in ("machine", "cpu", "numerics", "finished_at", "wall_time_s")}
     record |= {"grid": _grid(summary), "seeds": _seeds(summary), "claims": summary["claims"]}
     path = folder / published_name(_grid(summary), summary["machine"], _seeds(summary))
     runs.write_atomic(path, json.dumps(runs.finite(record), indent=1) + "\n")
@@ -88,11 +88,19 @@ def compare(summary: dict[str, Any], published: dict[str, Any]) -> dict[str, Any
         "published_at": published.get("finished_at"),
         "published_seeds": published.get("seeds"),
         "this_run": same,
+        "same_numerics": same_numerics(summary, published),
         "agree": sum(r["agree"] for r in rows),
         "of": len(rows),
         "without_interval": undefined,  # of the disagreeing: one side has no interval to compare
         "rows": rows,
     }
+
+
+def same_numerics(summary: dict[str, Any], published: dict[str, Any]) -> bool | None:
+    """Whether the two machines' numerics hashes agree (None where either record has none): only then can
+    a seed give the same runs on both (dqn_btom/pipeline/fingerprint.py)."""
+    ours, theirs = summary.get("numerics"), published.get("numerics")
+    return None if not ours or not theirs else ours == theirs
 
 
 def _grid(summary: dict[str, Any]) -> Any:
@@ -137,6 +145,9 @@ def seed_count(verdict: dict[str, Any]) -> str:
 def line(verdict: dict[str, Any], machine: str | None) -> str:
     """The one line a reproduction ends with."""
     note = "; the published run is this one" if verdict["this_run"] else ""
+    numerics = verdict.get("same_numerics")
+    if numerics is not None and not verdict["this_run"]:
+        note += "; the same numerics: a seed's runs should match" if numerics else "; other numerics"
     count = seed_count(verdict)
     undefined = verdict.get("without_interval", 0)
     apart = f", {undefined} of the rest without an interval on one side" if undefined else ""

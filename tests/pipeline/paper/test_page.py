@@ -26,6 +26,17 @@ def test_the_page_shows_each_target_with_its_numbers_and_the_tables_beside_it(tm
     assert "| **no** | aggressive/ours: 0.55 |" in page
     assert "## Table 1" in page and "| 0.62 |" in page and "Table 1 title" not in page
     assert "oracle on the learned ACC" not in page  # a target the summary does not hold is left out
+    assert "numerics" not in page  # an older summary without the hashes: the line does not invent them
+
+
+def test_the_machine_line_carries_the_cpu_family_and_the_numerics_hashes(tmp_path):
+    summary = {"machine": "Some CPU, x86_64, AVX2, 2 cores, Python 3.11.7", "wall_time_s": 60.0,
+               "cpu": "AuthenticAMD family 26 model 2 stepping 1",
+               "numerics": {"render": "aaa", "forward": "bbb", "update": "ccc"}, "targets": {}}  # fmt: skip
+    write(summary, tmp_path / "README.md")
+    line = next(x for x in (tmp_path / "README.md").read_text().splitlines() if x.startswith("- Machine:"))
+    assert "Some CPU" in line and "family 26 model 2" in line
+    assert "render `aaa` / forward `bbb` / update `ccc`" in line
 
 
 def test_the_readme_block_between_the_markers_is_rewritten_and_the_rest_kept(tmp_path):

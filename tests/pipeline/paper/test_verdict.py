@@ -94,3 +94,18 @@ def test_publishing_a_summary_that_is_not_there_or_not_one_is_one_line_and_write
     with pytest.raises(ValueError, match=message):
         publish_file(tmp_path / "summary.json", tmp_path / "published")
     assert not (tmp_path / "published").exists()
+
+
+def test_the_verdict_says_whether_the_two_machines_numerics_agree_and_publish_keeps_them(tmp_path):
+    ours = {**summary(claim("a", 0.8, 0.9)), "cpu": "AuthenticAMD family 26", "numerics": {"render": "1"}}
+    theirs = {**ours, "finished_at": "earlier"}
+    assert compare(ours, theirs)["same_numerics"] is True
+    assert "; the same numerics: a seed's runs should match)" in line(compare(ours, theirs), AVX2)
+    other = {**theirs, "numerics": {"render": "2"}}
+    assert compare(ours, other)["same_numerics"] is False
+    assert line(compare(ours, other), AVX2).endswith("; other numerics)")
+    older = summary(claim("a", 0.8, 0.9), at="earlier")  # published before the hashes were recorded
+    found = compare(ours, older)
+    assert found["same_numerics"] is None and "numerics" not in line(found, AVX2)
+    kept = json.loads(publish(ours, tmp_path).read_text())
+    assert (kept["cpu"], kept["numerics"]) == ("AuthenticAMD family 26", {"render": "1"})
