@@ -1,11 +1,12 @@
 """A machine's numerics, as short hashes: a seed fixes a run only where these agree.
 
-The machine line ("AMD EPYC, x86_64, AVX2") names a CPU type, but one name covers several generations,
-and the libraries pick their kernels (and so the order of each floating-point sum) by more than the
-vector units a hypervisor exposes. A single rounding difference in a render or an update grows into a
-different ACC within a few hundred updates (docs/notebook/learned_acc.md, "The same seed, another
-EPYC"). So every reproduction records these hashes beside the machine line: two machines whose hashes
-differ will not give the same runs from the same seed; equal hashes are necessary for that, not proof.
+The machine line ("AMD EPYC, x86_64, AVX2") names a model and its vector units, but one model name covers
+several generations, and the libraries pick their kernels (and so the order of each floating-point sum)
+by more than that. One rounding difference in a render or an update grows into another ACC: the same
+seed trains different wet ACCs on an AVX2 and an AVX-512 EPYC (docs/notebook/learned_acc.md, "The same
+seed, another EPYC"). So every reproduction records these hashes beside the machine line. Two machines
+whose hashes differ will not give the same runs from the same seed. Equal hashes are necessary for
+that, but they do not prove it.
 """
 
 from __future__ import annotations

@@ -122,6 +122,33 @@ class _Unshielded:
         return [self.action for _ in slots]
 
 
+def test_every_physics_step_of_a_hold_counts_as_it_would_one_step_at_a_time():
+    from dqn_btom.pipeline.safety import DriveRecord, _hold
+
+    config = _config("stop_and_go")
+    held, stepped = ACCEnv(config), ACCEnv(config)
+    for env in (held, stepped):
+        env.reset(seed=3, options={"set_gap": 1.2, "ego_speed": 9.0, "initial_distance": 30.0})
+    record = DriveRecord(DriveStart(1.2, 2.0, 9.0, 0.0, 3))
+    want = {"hardest": 0.0, "jerk": 0.0, "last": 0.0, "closest": math.inf, "ttc": math.inf}
+    w, dt = stepped.world, stepped.world.dynamics.dt
+    for accel in [1.0, 0.0, -1.0, 0.5, -3.5, 2.0, 0.0, -2.0]:  # the lead cruises its first 8 s
+        _hold(held, accel, 20, record)
+        for _ in range(20):
+            before = w.ego_speed
+            w.step(accel)
+            actual = (w.ego_speed - before) / dt
+            want["hardest"] = min(want["hardest"], actual)
+            want["jerk"] += abs(actual - want["last"])
+            want["last"] = actual
+            want["closest"] = min(want["closest"], w.distance)
+            if w.ego_speed - w.lead_speed > 0.05:
+                want["ttc"] = min(want["ttc"], w.distance / (w.ego_speed - w.lead_speed))
+    got = (record.hardest_braking, record.jerk, record.accel, record.min_distance, record.min_ttc)
+    assert got == tuple(want.values())  # exactly: the same arithmetic in the same order
+    assert want["hardest"] < -1.0 and math.isfinite(want["ttc"]) and not record.collided
+
+
 def test_a_drive_that_collided_stops_and_its_jerk_is_per_second_of_driving():
     config = _config("hard_braking")
     start = DriveStart(set_gap=1.2, gap=1.2, ego_speed=12.0, start_time=9.0, seed=0)
