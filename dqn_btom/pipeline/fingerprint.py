@@ -27,20 +27,27 @@ def _digest(*arrays: np.ndarray) -> str:
     return h.hexdigest()[:12]
 
 
-def cpu_id(cpuinfo: str | None = None) -> str:
-    """The first CPU's vendor, family, model and stepping, and its cache size, from ``/proc/cpuinfo``
-    ("AuthenticAMD family 26 model 2 stepping 1, 1024 KB cache"); "unknown" where there is none."""
+def cpu_fields(cpuinfo: str | None = None) -> dict[str, str]:
+    """The first processor's block of ``/proc/cpuinfo`` (or of ``cpuinfo``), key -> value; empty where
+    there is none."""
     if cpuinfo is None:
         try:
             cpuinfo = Path("/proc/cpuinfo").read_text()
         except OSError:
-            return "unknown"
+            return {}
     fields: dict[str, str] = {}
     for line in cpuinfo.splitlines():
         if not line.strip():
             break  # the first processor's block only
         key, _, value = line.partition(":")
         fields.setdefault(key.strip(), value.strip())
+    return fields
+
+
+def cpu_id(cpuinfo: str | None = None) -> str:
+    """The first CPU's vendor, family, model and stepping, and its cache size, from ``/proc/cpuinfo``
+    ("AuthenticAMD family 26 model 2 stepping 1, 1024 KB cache"); "unknown" where there is none."""
+    fields = cpu_fields(cpuinfo)
     wanted = ("vendor_id", "cpu family", "model", "stepping")
     if not all(k in fields for k in wanted):
         return "unknown"

@@ -1,5 +1,5 @@
 """What machine a measurement ran on: every benchmark line and reproduction records it (the same seed
-gives the same numbers on one machine, numbers within the seed spread across CPU models)."""
+gives the same numbers on one CPU type, other runs on another: :mod:`dqn_btom.pipeline.fingerprint`)."""
 
 from __future__ import annotations
 
@@ -16,13 +16,7 @@ from dqn_btom.pipeline import fingerprint, runs
 
 def cpu_model() -> str:
     """The CPU's model name, from ``/proc/cpuinfo`` where there is one."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
+    return fingerprint.cpu_fields().get("model name") or platform.processor() or "unknown CPU"
 
 
 def cores() -> int:
@@ -61,9 +55,7 @@ def stamped(record: dict[str, Any], started: float) -> dict[str, Any]:
     return {
         **record,
         "wall_time_s": time.perf_counter() - started,
-        "machine": describe(),
-        "cpu": fingerprint.cpu_id(),
-        "numerics": fingerprint.numerics(),
+        **trained_on(),
         "finished_at": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
 
