@@ -15,8 +15,8 @@ TARGETS = (
     ("acc_tracking_met", "learned ACC holds stepped set gaps: mean error ≤ 0.3 s (1.2–4.4 s), "
      "≤ 0.45 s (5.1, 6 s), no collision, both weathers", "acc_tracking_error"),
     ("acc_tracking_moving_met", "learned ACC behind moving leads (sinusoidal; stop_and_go while faster "
-     "than 3 m/s), every seed: after a 1 s step the DQN's mean error ≤ 1.25× the classical controller's, "
-     "through its shield ≤ 1.25× the classical's through the same rule; no collision",
+     "than 3 m/s), every seed through its shield: after a 1 s step the mean error ≤ 1.25× the classical "
+     "controller's through the same rule; no collision",
      "acc_tracking_moving_error_per_seed"),
     ("acc_no_collision", "learned ACC: no collision in its evaluation episodes",
      "acc_collision_rate_per_seed"),

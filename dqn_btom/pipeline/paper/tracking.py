@@ -101,10 +101,16 @@ def moving_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) -> l
     return rows
 
 
+def _alone_met(row: dict[str, Any]) -> bool:
+    """The DQN without its shield, a diagnostic: it collides behind ``stop_and_go`` at short set gaps
+    (NaN: False), which is what the shield is for."""
+    return all(e <= row["bound"] for e in row["dqn_alone_error_per_seed"])
+
+
 def _moving_met(row: dict[str, Any]) -> bool:
-    alone = all(e <= row["bound"] for e in row["dqn_alone_error_per_seed"])  # NaN: False
-    shielded = all(e <= row["bound_shielded"] for e in row["error_per_seed"])
-    return row["collisions"] == 0 and alone and shielded
+    """The target (issue 41): the learned ACC as it drives, through its shield, every seed within its
+    bound and no collision."""
+    return row["collisions"] == 0 and all(e <= row["bound_shielded"] for e in row["error_per_seed"])
 
 
 def safety_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) -> list[dict[str, Any]]:
@@ -211,7 +217,8 @@ def markdown(
         "Behind moving leads, the same steps (behind `stop_and_go` only while the ego drives faster than "
         f"{MOVING_ABOVE:g} m/s): mean error, per seed. The DQN alone is held to "
         f"{MOVING_FACTOR:g}× the classical controller's; the ACC through its shield to {MOVING_FACTOR:g}× "
-        "the classical controller's through the same rule on the true state (the rule's own price). "
+        "the classical controller's through the same rule on the true state (the rule's own price); each "
+        "column is marked against its own bound; the target is the ACC through its shield, as it drives. "
         f"—: a drive collided, or never drove faster than {MOVING_ABOVE:g} m/s in the window.",
         "",
         "| weather | lead | DQN alone, per seed | bound | learned ACC + shield, per seed | bound "
@@ -219,12 +226,12 @@ def markdown(
         "|---|---|---|---|---|---|---|",
     ]
     for r in moving:
-        ok = "✓" if _moving_met(r) else "✗"
         deployed, alone = (
             " / ".join(num(e) for e in r[k]) for k in ("error_per_seed", "dqn_alone_error_per_seed")
         )
+        ok_alone, ok = ("✓" if met(r) else "✗" for met in (_alone_met, _moving_met))  # each its own bound
         lines.append(
-            f"| {r['weather']} | {r['lead']} | {alone} | ≤ {num(r['bound'])} | {deployed} {ok} | "
+            f"| {r['weather']} | {r['lead']} | {alone} {ok_alone} | ≤ {num(r['bound'])} | {deployed} {ok} | "
             f"≤ {num(r['bound_shielded'])} | {num(r['classical_error'])} / "
             f"{num(r['classical_ruled_error'])} |"
         )

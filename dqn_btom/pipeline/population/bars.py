@@ -55,8 +55,10 @@ BARS = (
 NEEDED = ("dqn_belief", "belief_greedy")  # with the weather's best fixed step: the rows the bars read
 
 
-def targets(summary: dict[str, Any]) -> list[dict[str, Any]]:
-    """Each bar per weather: every seed's value, the mean with its interval, and whether it is met."""
+def claims(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each bar per weather (its ``cell``), in the form a reproduction is compared on
+    (:mod:`dqn_btom.pipeline.paper.verdict`): every seed's value, the mean with its interval, and whether
+    the interval meets the bar."""
     out = []
     for weather, seeds in summary["per_seed"].items():
         best = summary["best_fixed"][weather]["assistant"]
@@ -66,23 +68,13 @@ def targets(summary: dict[str, Any]) -> list[dict[str, Any]]:
             interval = intervals.over_seeds(values)
             out.append(
                 {
-                    "weather": weather,
                     "target": bar.label,
+                    "cell": weather,
                     "per_seed": values,
-                    "value": interval.point,
+                    "point": interval.point,
                     "low": interval.low,
                     "high": interval.high,
                     "met": intervals.keeps(interval, bar.at_least, bar.at_most),
                 }
             )
     return out
-
-
-def claims(targets_: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The bars in the form a reproduction is compared on (:mod:`dqn_btom.pipeline.paper.verdict`): per
-    bar and weather, each seed's value and the interval over them."""
-    return [
-        {"target": r["target"], "cell": r["weather"], "per_seed": r["per_seed"], "point": r["value"],
-         "low": r["low"], "high": r["high"], "met": r["met"]}
-        for r in targets_
-    ]  # fmt: skip

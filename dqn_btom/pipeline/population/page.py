@@ -146,13 +146,13 @@ def page(summary: dict[str, Any]) -> str:
         "| weather | target | measured, 95% interval over seeds | each seed | met |",
         "|---|---|---|---|---|",
     ]
-    for row in summary["targets"]:
+    for row in summary["claims"]:
         met = "yes" if row["met"] else "**no**"
-        measured = _num(row["value"])
+        measured = _num(row["point"])
         if row.get("low") is not None:  # none: one seed, or a summary from before the intervals
             measured += f" [{_num(row['low'])}, {_num(row['high'])}]"
         seeds = ", ".join(_num(v) for v in row.get("per_seed", []))
-        lines.append(f"| {row['weather']} | {row['target']} | {measured} | {seeds} | {met} |")
+        lines.append(f"| {row['cell']} | {row['target']} | {measured} | {seeds} | {met} |")
     lines += [
         "",
         "![success against the preferred gap](success_vs_gap.png)",

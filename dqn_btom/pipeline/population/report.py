@@ -89,7 +89,7 @@ def acc_of(meta: dict[str, Any]) -> str:
 
 def summarise(cells: Sequence[dict[str, Any]], acc: str = "classical") -> dict[str, Any]:
     """Per weather and assistant: the held-out drivers' mean (over seeds: mean ± std), and the rest; and
-    each seed's own rows, that the bars are judged on (``bars.targets``)."""
+    each seed's own rows, that the bars are judged on (``bars.claims``)."""
     weathers = sorted({c["weather"] for c in cells}, key=[c["weather"] for c in cells].index)
     assistants, changes, per_driver, best_fixed, per_seed = [], [], {}, {}, {}
     for weather in weathers:
@@ -166,8 +166,7 @@ def write(
     results.mkdir(parents=True, exist_ok=True)
     meta = runs.portable(meta)  # paths relative to the working directory: the commands rerun from a clone
     summary = {**meta, **summarise(cells, acc_of(meta))}
-    summary["targets"] = bars.targets(summary)
-    summary["claims"] = bars.claims(summary["targets"])
+    summary["claims"] = bars.claims(summary)
     summary["verdict"] = verdict.verdicts(summary, published)
     summary["held_out"] = {c["weather"]: c["drivers"] for c in cells if c["seed"] == cells[0]["seed"]}
     runs.write_atomic(results / "summary.json", json.dumps(runs.finite(summary), indent=2))

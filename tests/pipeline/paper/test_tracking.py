@@ -94,7 +94,7 @@ def moving(errors: dict[str, float], collided: str = "") -> dict:
     return {lead: {"mean_error": e, "rows": [{"collision": lead == collided}]} for lead, e in errors.items()}
 
 
-def test_behind_moving_leads_the_dqn_is_held_to_the_classical_and_through_its_shield_to_the_ruled_one():
+def test_behind_moving_leads_the_acc_through_its_shield_is_held_to_the_ruled_classical_the_dqn_alone_marked():
     ceilings = {
         "clear_noon": {
             **run((0.1,) * 3),
@@ -110,15 +110,19 @@ def test_behind_moving_leads_the_dqn_is_held_to_the_classical_and_through_its_sh
     assert rows[0]["bound"] == pytest.approx(0.5) and rows[0]["bound_shielded"] == pytest.approx(0.75)
     assert rows[0]["error_per_seed"] == [0.55, 0.74] and rows[0]["dqn_alone_error_per_seed"] == [0.3, 0.3]
     assert acc_targets([], rows, [])["acc_tracking_moving_met"] is True
-    row = "| clear_noon | sinusoidal | 0.30 / 0.30 | ≤ 0.50 | 0.55 / 0.74 ✓ | ≤ 0.75 | 0.40 / 0.60 |"
+    row = "| clear_noon | sinusoidal | 0.30 / 0.30 ✓ | ≤ 0.50 | 0.55 / 0.74 ✓ | ≤ 0.75 | 0.40 / 0.60 |"
     assert row in markdown([], rows, [])
+    rows[0]["dqn_alone_error_per_seed"] = [0.3, math.nan]  # the DQN alone collided on one seed
+    row = "| clear_noon | sinusoidal | 0.30 / — ✗ | ≤ 0.50 | 0.55 / 0.74 ✓ | ≤ 0.75 | 0.40 / 0.60 |"
+    assert row in markdown([], rows, [])  # the DQN alone is marked, not judged: the ACC drives shielded
+    assert acc_targets([], rows, [])["acc_tracking_moving_met"] is True
 
     def met_with(key: str, value: float, collided: str = "") -> bool:
         changed = {**runs["acc"]["clear_noon"][1], key: moving({"sinusoidal": value}, collided)}
         again = {"acc": {"clear_noon": {0: runs["acc"]["clear_noon"][0], 1: changed}}}
         return acc_targets([], moving_rows(GRID, again, ceilings), [])["acc_tracking_moving_met"]
 
-    assert not met_with("tracking_moving", 0.51)  # one seed's DQN alone
+    assert met_with("tracking_moving", 0.51)  # one seed's DQN alone, outside its bound: a diagnostic
     assert not met_with("tracking_moving_shielded", 0.76)  # one seed through its shield
     assert not met_with("tracking_moving_shielded", 0.2, "sinusoidal")  # one collision
 

@@ -147,8 +147,8 @@ def test_the_summary_compares_with_the_oracle_and_the_best_fixed_step():
     assert summary["best_fixed"]["clear_noon"]["assistant"] == "fixed_2.8"  # fewest interventions
     change = summary["changes"][0]
     assert change["flag_within_2"] == 1.0 and change["settle_within_5"] == 0.0  # null is never
-    summary["targets"] = bars.targets(summary)
-    met = {t["target"]: t["met"] for t in summary["targets"]}
+    summary["claims"] = bars.claims(summary)
+    met = {t["target"]: t["met"] for t in summary["claims"]}
     assert met["interventions per hour <= half the best fixed step's"]  # 15 against 40
     assert not met["success >= 95% of the oracle's (held-out mean)"]
     text = page.page({**summary, "machine": "m", "wall_time_s": 60.0})
@@ -158,7 +158,7 @@ def test_the_summary_compares_with_the_oracle_and_the_best_fixed_step():
 
 def test_the_page_says_when_the_assistants_had_the_set_action():
     summary = report.summarise([{**cell(0, 0.6), "set_to": "belief"}])
-    text = page.page({**summary, "targets": [], "machine": "m", "wall_time_s": 60.0})
+    text = page.page({**summary, "claims": [], "machine": "m", "wall_time_s": 60.0})
     assert summary["set_to"] == "belief"
     assert "fourth action" in text and "moves 0.2 s per 10 s" not in text
 
@@ -287,7 +287,7 @@ def test_the_per_driver_assistants_compared_are_the_paper_grids_on_the_same_acc(
     summary = report.summarise([cell(0, 0.6)], report.acc_of(meta))
     (row,) = summary["paper_grid"]
     assert row["per_driver_dqn"] == (0.61 if acc == "learned" else 0.73)
-    text = page.page({**summary, "targets": [], "machine": "m", "wall_time_s": 60.0})
+    text = page.page({**summary, "claims": [], "machine": "m", "wall_time_s": 60.0})
     assert f"The ACC in the car is the {acc} one" in text
     assert f"per-driver DQN (paper grid, {acc} ACC)" in text
     assert report.acc_of({}) == "classical"  # a grid from before the acc key
