@@ -102,8 +102,8 @@ def moving_rows(grid: Grid, data: dict[str, Any], ceilings: dict[str, Any]) -> l
 
 
 def _alone_met(row: dict[str, Any]) -> bool:
-    """The DQN without its shield, a diagnostic: it collides behind ``stop_and_go`` at short set gaps
-    (NaN: False), which is what the shield is for."""
+    """The DQN without its shield, a diagnostic (the ACC never drives without it): a seed whose drive
+    collided has no error (NaN), and fails this mark."""
     return all(e <= row["bound"] for e in row["dqn_alone_error_per_seed"])
 
 
